@@ -1,0 +1,36 @@
+"""config file -> tree -> symbolic terms -> rendered files: the `ifpc derive` pipeline."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .codegen import Generator
+from .config import ConfigError, load_config
+from .emit import DOUBLE, FLOAT
+from .model import build_tree
+from .specs import build_terms
+
+
+def derive(config_path, *, out=None, backend: str = "casadi", real: str = "double", latex: bool = False):
+    """Derive and render a robot's folder in memory: returns (generator, {relative path: bytes})."""
+    from .cli import default_out
+
+    config = load_config(config_path)
+    tree = build_tree(config)
+    if backend == "sympy":
+        if not config.planar:
+            raise ConfigError(f"{config.path}: key 'planar': --backend sympy derives sagittal models only "
+                              f"(planar = true); use the default CasADi backend for 3D models")
+        from .sympy_backend import build_terms_sympy
+
+        derived = build_terms_sympy(tree, config)
+    elif latex:
+        raise ConfigError("--latex needs --backend sympy")
+    else:
+        derived = build_terms(tree, config.planar)
+    dest = Path(out) if out is not None else default_out(config.name)
+    gen = Generator(config, tree, derived, real=FLOAT if real == "float" else DOUBLE, backend=backend, dest=dest)
+    files = gen.render()
+    gen.last_manifest = json.loads(files["MANIFEST.json"])
+    return gen, files

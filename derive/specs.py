@@ -1,0 +1,163 @@
+"""What gets generated: every model term as a symbolic expression, and the C functions that return them.
+
+This is the one place that says what each name means. A C function `<prefix>_<name>` takes
+the inputs listed in `inputs` and writes each output, dense and row-major. The combined
+`<prefix>_terms` writes every output of every term into one struct.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .algorithms.ccrba import body_inertias, ccrba, com, composite_inertias
+from .algorithms.crba import crba
+from .algorithms.jacobians import base_jacobian, extremity_jacobian
+from .algorithms.kinematics import Kinematics
+from .algorithms.rnea import rnea
+from .model import Tree
+
+G0 = 9.81
+PLANAR_ROWS = (0, 2, 4)  # (x, z, pitch about y) of the 6D (x, y, z, rx, ry, rz) rows
+
+INPUT_DOCS = {
+    "theta": "joint angles theta (rad or m), in joint_names order",
+    "dtheta": "joint velocities dtheta (rad/s or m/s)",
+}
+
+
+@dataclass(frozen=True)
+class Output:
+    """One output array: its C name, shape as C expressions and numbers, doc, and expression."""
+
+    name: str
+    rows: int
+    cols: int
+    dims: tuple[str, ...]   # C dimension expressions, e.g. ("NT", "NJ")
+    doc: str
+    expr: ca.SX
+    blocks: int = 0         # 0: flat; else stacked per extremity, declared [NE][rows / NE * cols]
+
+
+@dataclass(frozen=True)
+class Term:
+    """One C function: `<prefix>_<name>(inputs..., outputs...)`."""
+
+    name: str
+    doc: str
+    inputs: tuple[str, ...]
+    outputs: tuple[Output, ...]
+
+
+def rows(expr: ca.SX, planar: bool) -> ca.SX:
+    """Keep the nt rows of a 6-row quantity: all of them in 3D, (x, z, pitch) in the plane."""
+    return expr[list(PLANAR_ROWS), :] if planar else expr
+
+
+@dataclass(frozen=True)
+class Derived:
+    """The symbolic model: the input symbols and every term."""
+
+    theta: ca.SX
+    dtheta: ca.SX
+    nt: int
+    terms: list[Term]
+
+
+def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
+    """Derive every IFPC model term of `tree` symbolically and describe its C function."""
+    n = len(tree.joints)
+    theta, dtheta = ca.SX.sym("theta", n), ca.SX.sym("dtheta", n)
+    kin = Kinematics(tree, theta, dtheta).run()
+    inertias = body_inertias(kin)
+    composite = composite_inertias(kin, inertias)
+    d21 = ccrba(kin, composite)
+    dyn = rnea(kin, inertias, g0)
+    base_T, base_J = base_jacobian(kin, tree.base)
+    nt = 3 if planar else 6
+    ntd = "NT"
+
+    def vec(name, size, dim, doc, expr):
+        return Output(name, size, 1, (dim,), doc, expr)
+
+    terms = [
+        Term("com", "Centre of mass r_G of the whole robot, in S.", ("theta",), (
+            vec("com", 3, "3", "r_G (x, y, z) in S, m", com(composite, tree.mass)),)),
+        Term("momentum", "Momentum about RF, h_S = (m_T dr_G ; r_G x m_T dr_G + L_G) (eq. 4's iQ), in S.",
+             ("theta", "dtheta"), (
+            vec("momentum", nt, ntd, "h_S (nt), linear (N s) then angular (N m s)", rows(ca.mtimes(d21, dtheta), planar)),)),
+        Term("d21", "D21 = d h_S / d dtheta (eq. 14-15), so that Q_inertial = D21 ddtheta + vC2.", ("theta",), (
+            Output("d21", nt, n, (ntd, "NJ"), "D21 (nt x nj), row-major", rows(d21, planar)),)),
+        Term("vc2", "vC2 = dD21/dt dtheta: the velocity part of dh_S/dt (eq. 14-15).", ("theta", "dtheta"), (
+            vec("vc2", nt, ntd, "vC2 (nt)", rows(dyn["vc2"], planar)),)),
+        Term("g2", "g2 = (m_T g0 e_z ; r_G x m_T g0 e_z): D21 ddtheta + vC2 + g2 = Q_RF (eq. 15).", ("theta",), (
+            vec("g2", nt, ntd, "g2 (nt), N and N m", rows(dyn["g2"], planar)),)),
+        Term("mass_matrix", "D11: joint-space inertia of the tree rooted at the fixed foot (eq. 13).", ("theta",), (
+            Output("mass_matrix", n, n, ("NJ", "NJ"), "D11 (nj x nj), symmetric, row-major", crba(kin, composite)),)),
+        Term("bias", "vC1: Coriolis and centrifugal joint torques at the fixed foot (eq. 13).", ("theta", "dtheta"), (
+            vec("bias", n, "NJ", "vC1 (nj), N m or N", dyn["vc1"]),)),
+        Term("gravity", "g1: gravity joint torques at the fixed foot, tau = D11 ddtheta + vC1 + g1 (eq. 13).", ("theta",), (
+            vec("gravity", n, "NJ", "g1 (nj), N m or N", dyn["g1"]),)),
+        Term("base_pose", "Pose of the base B in S and its twist Jacobian.", ("theta",), (
+            Output("base_pose", 4, 4, ("16",), "homogeneous pose of B in S (4 x 4), row-major", base_T),
+            Output("base_jac", nt, n, (ntd, "NJ"), "(velocity of B's origin ; angular velocity) in S axes (nt x nj), row-major",
+                   rows(base_J, planar)),
+        )),
+    ]
+    for name, frame in tree.extremities.items():
+        chain = tree.chains[name]
+        T, J, acc = extremity_jacobian(kin, tree.base, frame, chain)
+        k = len(chain)
+        upper = name.upper()
+        terms.append(Term(
+            f"extremity_{name}",
+            f"Extremity '{name}' (frame {frame.name}) relative to B: pose, Jacobian and J' dtheta (eq. 16), in B axes.",
+            ("theta", "dtheta"), (
+                Output("pose", 4, 4, ("16",), f"pose of {frame.name} in B (4 x 4), row-major", T),
+                Output("jac", nt, k, (ntd, f"{upper}_NC"),
+                       f"J (nt x {upper}_NC) over the chain joints {upper}_JOINTS, rows (velocity of the origin ; angular velocity), row-major",
+                       rows(J, planar)),
+                vec("jdot_dtheta", nt, ntd, "J' dtheta (nt): acceleration of the frame in B when ddtheta = 0", rows(acc, planar)),
+            )))
+    return Derived(theta, dtheta, nt, terms)
+
+
+def full_width(J: ca.SX, joints: list[int], n: int) -> ca.SX:
+    """A chain Jacobian spread to all n joint columns (zero outside the chain)."""
+    out = ca.SX.zeros(J.shape[0], n)
+    for c, j in enumerate(joints):
+        out[:, j] = J[:, c]
+    return out
+
+
+def chain_joints(tree: Tree, name: str) -> list[int]:
+    """theta indices of the joints of an extremity's chain, from B outwards."""
+    return [tree.bodies[b].joint for b in tree.chains[name]]
+
+
+def combined_outputs(tree: Tree, derived: Derived) -> list[Output]:
+    """The fields of `<prefix>_terms_t`: every term's outputs; extremities stacked, full width."""
+    n = len(tree.joints)
+    fields: list[Output] = []
+    ext: dict[str, list] = {"pose": [], "jac": [], "jdot_dtheta": []}
+    for term in derived.terms:
+        if not term.name.startswith("extremity_"):
+            fields.extend(term.outputs)
+            continue
+        name = term.name[len("extremity_"):]
+        pose, jac, acc = term.outputs
+        ext["pose"].append(pose.expr)
+        ext["jac"].append(full_width(jac.expr, chain_joints(tree, name), n))
+        ext["jdot_dtheta"].append(acc.expr)
+    ne = len(tree.extremities)
+    if ne:
+        nt = derived.nt
+        fields.append(Output("ext_pose", ne * 4, 4, ("NE", "16"), "pose of each extremity in B, [e][4 x 4] row-major",
+                             ca.vertcat(*ext["pose"]), ne))
+        fields.append(Output("ext_jac", ne * nt, n, ("NE", "NT * NJ"),
+                             "each extremity's Jacobian over all joints (zero off its chain), [e][nt x nj] row-major",
+                             ca.vertcat(*ext["jac"]), ne))
+        fields.append(Output("ext_jdot_dtheta", ne * nt, 1, ("NE", "NT"), "J' dtheta of each extremity, [e][nt]",
+                             ca.vertcat(*ext["jdot_dtheta"]), ne))
+    return fields
