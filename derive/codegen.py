@@ -107,16 +107,23 @@ class Generator:
     def _inputs(self, names) -> list[ca.SX]:
         return [getattr(self.derived, n) for n in names]
 
+    def body(self, name: str, inputs: tuple[str, ...], outputs: list[Output], targets: list[Target]):
+        """The C statements computing `outputs`, by this folder's backend."""
+        exprs = [o.expr for o in outputs]
+        if self.backend == "sympy":
+            from .sympy_backend import emit_sympy
+
+            return emit_sympy(self._inputs(inputs), list(inputs), exprs, targets, self.real)
+        return emit(sx_function(name, self._inputs(inputs), exprs), list(inputs), targets, self.real)
+
     def term_function(self, term: Term) -> CFunction:
-        f = sx_function(term.name, self._inputs(term.inputs), [o.expr for o in term.outputs])
-        body = emit(f, list(term.inputs), [Target(o.name, o.rows, o.cols) for o in term.outputs], self.real)
+        body = self.body(term.name, term.inputs, list(term.outputs), [Target(o.name, o.rows, o.cols) for o in term.outputs])
         params = ", ".join(self.in_params(term.inputs) + [self.out_param(o) for o in term.outputs])
         return CFunction(term.name, term.doc, params, body.decls, body.lines, body.n_ops)
 
     def terms_function(self, fields: list[Output]) -> CFunction:
         names = ("theta", "dtheta")
-        f = sx_function("terms", self._inputs(names), [o.expr for o in fields])
-        body = emit(f, list(names), [Target(f"out->{o.name}", o.rows, o.cols, o.blocks) for o in fields], self.real)
+        body = self.body("terms", names, fields, [Target(f"out->{o.name}", o.rows, o.cols, o.blocks) for o in fields])
         params = ", ".join(self.in_params(names) + [f"{self.prefix}_terms_t *out"])
         doc = "Every model term for one control tick in a single pass (shared subexpressions): the firmware hot path."
         return CFunction("terms", doc, params, body.decls, body.lines, body.n_ops)

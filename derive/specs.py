@@ -57,12 +57,18 @@ def rows(expr: ca.SX, planar: bool) -> ca.SX:
 
 @dataclass(frozen=True)
 class Derived:
-    """The symbolic model: the input symbols and every term."""
+    """The symbolic model: the input symbols, every term, and how this backend stacks matrices.
 
-    theta: ca.SX
-    dtheta: ca.SX
+    Expressions are CasADi SX here; the SymPy backend fills the same structure with SymPy
+    matrices and its own `vstack` and `zeros`.
+    """
+
+    theta: object
+    dtheta: object
     nt: int
     terms: list[Term]
+    vstack: object = ca.vertcat
+    zeros: object = ca.SX.zeros
 
 
 def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
@@ -123,9 +129,9 @@ def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
     return Derived(theta, dtheta, nt, terms)
 
 
-def full_width(J: ca.SX, joints: list[int], n: int) -> ca.SX:
+def full_width(derived: Derived, J, joints: list[int], n: int):
     """A chain Jacobian spread to all n joint columns (zero outside the chain)."""
-    out = ca.SX.zeros(J.shape[0], n)
+    out = derived.zeros(J.shape[0], n)
     for c, j in enumerate(joints):
         out[:, j] = J[:, c]
     return out
@@ -148,16 +154,16 @@ def combined_outputs(tree: Tree, derived: Derived) -> list[Output]:
         name = term.name[len("extremity_"):]
         pose, jac, acc = term.outputs
         ext["pose"].append(pose.expr)
-        ext["jac"].append(full_width(jac.expr, chain_joints(tree, name), n))
+        ext["jac"].append(full_width(derived, jac.expr, chain_joints(tree, name), n))
         ext["jdot_dtheta"].append(acc.expr)
     ne = len(tree.extremities)
     if ne:
         nt = derived.nt
         fields.append(Output("ext_pose", ne * 4, 4, ("NE", "16"), "pose of each extremity in B, [e][4 x 4] row-major",
-                             ca.vertcat(*ext["pose"]), ne))
+                             derived.vstack(*ext["pose"]), ne))
         fields.append(Output("ext_jac", ne * nt, n, ("NE", "NT * NJ"),
                              "each extremity's Jacobian over all joints (zero off its chain), [e][nt x nj] row-major",
-                             ca.vertcat(*ext["jac"]), ne))
+                             derived.vstack(*ext["jac"]), ne))
         fields.append(Output("ext_jdot_dtheta", ne * nt, 1, ("NE", "NT"), "J' dtheta of each extremity, [e][nt]",
-                             ca.vertcat(*ext["jdot_dtheta"]), ne))
+                             derived.vstack(*ext["jdot_dtheta"]), ne))
     return fields

@@ -1,0 +1,195 @@
+"""Load a generated folder as a Python object: compile it once (cached by content hash), call it through ctypes.
+
+    model = ifpc.runtime.load("generated/talos_rf")
+    model.d21(theta)            # (nt, nj) numpy array
+    model.extremity("right_hand", theta, dtheta).jac
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-pedantic")
+
+
+class BuildError(RuntimeError):
+    """The C compiler rejected a generated folder."""
+
+
+def cache_dir() -> Path:
+    """Where compiled libraries live: $IFPC_CACHE_DIR, else $XDG_CACHE_HOME/ifpc, else ~/.cache/ifpc."""
+    env = os.environ.get("IFPC_CACHE_DIR")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ifpc"
+
+
+def compiler() -> str:
+    return os.environ.get("CC", "cc")
+
+
+def folder_hash(folder: Path, extra: tuple[str, ...] = ()) -> str:
+    """sha256 over the C sources and headers of a folder, the compiler and the flags."""
+    h = hashlib.sha256()
+    for path in sorted(folder.rglob("*")):
+        if path.suffix in (".c", ".h") and path.is_file():
+            h.update(path.relative_to(folder).as_posix().encode())
+            h.update(path.read_bytes())
+    h.update(" ".join((compiler(),) + CFLAGS + extra).encode())
+    return h.hexdigest()[:24]
+
+
+def _run(cmd: list[str], what: str) -> None:
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        first = (res.stderr.strip().splitlines() or ["(no output)"])[0]
+        raise BuildError(f"{compiler()} failed on {what}: {first}")
+
+
+def build_shared(sources: list[Path], include_dirs: list[Path], name: str, key: str, extra: tuple[str, ...] = ()) -> Path:
+    """Compile sources (in parallel) and link a shared library in the cache, once per key; returns its path."""
+    out_dir = cache_dir() / f"{name}-{key}"
+    lib = out_dir / f"lib{name}.so"
+    if lib.is_file():
+        return lib
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=out_dir.parent))
+    try:
+        incs = [f"-I{d}" for d in include_dirs]
+        objs = [tmp / f"{i:03d}_{src.stem}.o" for i, src in enumerate(sources)]
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            list(pool.map(lambda so: _run([compiler(), *CFLAGS, *extra, *incs, "-c", str(so[0]), "-o", str(so[1])], so[0].name),
+                          zip(sources, objs)))
+        _run([compiler(), "-shared", *map(str, objs), "-o", str(tmp / lib.name), "-lm"], name)
+        for o in objs:
+            o.unlink()
+        try:
+            tmp.rename(out_dir)
+        except OSError:  # another process won the race
+            shutil.rmtree(tmp, ignore_errors=True)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return lib
+
+
+@dataclass(frozen=True)
+class ExtremityState:
+    """An extremity relative to B: pose (4x4), Jacobian over its chain joints, J' dtheta, and those joints."""
+
+    pose: np.ndarray
+    jac: np.ndarray
+    jdot_dtheta: np.ndarray
+    joints: list[int]
+
+
+class Model:
+    """A compiled generated folder. All arrays are float64 numpy arrays in the folder's conventions."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder).resolve()
+        manifest_path = self.folder / "MANIFEST.json"
+        if not manifest_path.is_file():
+            raise FileNotFoundError(f"{self.folder}: no MANIFEST.json (not a folder written by `ifpc derive`)")
+        self.manifest = json.loads(manifest_path.read_text())
+        robot = self.manifest["robot"]
+        if self.manifest.get("real", "double") != "double":
+            raise ValueError(f"{self.folder}: the Python binding loads double builds only (this one is {self.manifest['real']})")
+        self.name: str = robot["name"]
+        self.nj: int = robot["nj"]
+        self.nt: int = robot["nt"]
+        self.mass: float = robot["mass"]
+        self.planar: bool = robot["planar"]
+        self.joint_names: list[str] = list(robot["joint_names"])
+        self.extremity_joints: dict[str, list[int]] = {e["name"]: list(e["joints"]) for e in robot["extremities"]}
+        self.extremity_names = list(self.extremity_joints)
+        sources = sorted((self.folder / "src").glob("*.c"))
+        self.library_path = build_shared(sources, [self.folder / "include"], self.name, folder_hash(self.folder))
+        self.lib = ctypes.CDLL(str(self.library_path))
+        self._functions = {f["name"]: f for f in self.manifest["functions"]}
+        terms = self._functions["terms"]
+        self._fields = terms["fields"]
+
+        class Terms(ctypes.Structure):
+            _fields_ = [(f["name"], ctypes.c_double * (f["rows"] * f["cols"])) for f in self._fields]
+
+        self._terms_type = Terms
+        dptr = ctypes.POINTER(ctypes.c_double)
+        for f in self.manifest["functions"]:
+            fn = getattr(self.lib, f"{self.name}_{f['name']}")
+            fn.restype = ctypes.c_int
+            if f["name"] == "terms":
+                fn.argtypes = [dptr, dptr, ctypes.POINTER(Terms)]
+            else:
+                fn.argtypes = [dptr] * (len(f["inputs"]) + len(f["outputs"]))
+
+    # -- calls ---------------------------------------------------------------------
+    def _vec(self, x, what: str) -> np.ndarray:
+        a = np.ascontiguousarray(x, dtype=np.float64)
+        if a.shape != (self.nj,):
+            raise ValueError(f"{what}: expected shape ({self.nj},), got {a.shape}")
+        return a
+
+    def call(self, name: str, *inputs) -> list[np.ndarray]:
+        """Call `<prefix>_<name>` and return its outputs as arrays shaped (rows, cols) or (rows,)."""
+        spec = self._functions[name]
+        args = [self._vec(x, n) for x, n in zip(inputs, spec["inputs"])]
+        if len(args) != len(spec["inputs"]):
+            raise TypeError(f"{name} takes {len(spec['inputs'])} inputs ({', '.join(spec['inputs'])})")
+        outs = [np.zeros(o["rows"] * o["cols"]) for o in spec["outputs"]]
+        ptrs = [a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in args + outs]
+        rc = getattr(self.lib, f"{self.name}_{name}")(*ptrs)
+        if rc != 0:
+            raise RuntimeError(f"{self.name}_{name} returned {rc}")
+        return [o.reshape(s["rows"], s["cols"]) if s["cols"] > 1 else o for o, s in zip(outs, spec["outputs"])]
+
+    def com(self, theta): return self.call("com", theta)[0]
+    def momentum(self, theta, dtheta): return self.call("momentum", theta, dtheta)[0]
+    def d21(self, theta): return self.call("d21", theta)[0].reshape(self.nt, self.nj)
+    def vc2(self, theta, dtheta): return self.call("vc2", theta, dtheta)[0]
+    def g2(self, theta): return self.call("g2", theta)[0]
+    def mass_matrix(self, theta): return self.call("mass_matrix", theta)[0].reshape(self.nj, self.nj)
+    def bias(self, theta, dtheta): return self.call("bias", theta, dtheta)[0]
+    def gravity(self, theta): return self.call("gravity", theta)[0]
+
+    def base_pose(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """(pose of B in S (4x4), twist Jacobian (nt x nj) in S axes)."""
+        pose, jac = self.call("base_pose", theta)
+        return pose, jac.reshape(self.nt, self.nj)
+
+    def extremity(self, name: str, theta, dtheta) -> ExtremityState:
+        if name not in self.extremity_joints:
+            raise KeyError(f"no extremity '{name}' (have: {', '.join(self.extremity_names)})")
+        pose, jac, acc = self.call(f"extremity_{name}", theta, dtheta)
+        joints = self.extremity_joints[name]
+        return ExtremityState(pose, jac.reshape(self.nt, len(joints)), acc, joints)
+
+    def terms(self, theta, dtheta) -> dict[str, np.ndarray]:
+        """Every term from the combined `<prefix>_terms` hot path, by struct field name."""
+        t, d = self._vec(theta, "theta"), self._vec(dtheta, "dtheta")
+        out = self._terms_type()
+        dptr = ctypes.POINTER(ctypes.c_double)
+        rc = getattr(self.lib, f"{self.name}_terms")(t.ctypes.data_as(dptr), d.ctypes.data_as(dptr), ctypes.byref(out))
+        if rc != 0:
+            raise RuntimeError(f"{self.name}_terms returned {rc}")
+        res = {}
+        for f in self._fields:
+            a = np.array(getattr(out, f["name"]))
+            res[f["name"]] = a.reshape(f["rows"], f["cols"]) if f["cols"] > 1 else a
+        return res
+
+
+def load(folder) -> Model:
+    """Compile (if needed) and load a folder written by `ifpc derive`."""
+    return Model(Path(folder))
