@@ -162,12 +162,38 @@ def _mjcf_checks(path: Path) -> None:
     worldbody = root.find("worldbody")
     tops = list(worldbody.iter("body")) if worldbody is not None else []
     top_bodies = list(worldbody.findall("body")) if worldbody is not None else []
+    if len(top_bodies) != 1:
+        raise ConfigError(f"{path}: worldbody: expected exactly one top-level body (the robot), found {len(top_bodies)}")
     for body in tops:
         is_top = body in top_bodies
         for joint in body.findall("joint"):
             jtype = joint.get("type", "hinge")
             if jtype in ("ball",) or (jtype == "free" and not is_top):
                 raise ConfigError(f"{path}: joint '{joint.get('name')}': unsupported joint type '{jtype}'")
+
+
+def _add_root_sites(model, path: Path) -> None:
+    """Pinocchio's MJCF parser drops the sites of a jointless top body: add them as frames of the universe.
+
+    The top body's frame is the universe's frame in that model (its pos is dropped too), so a
+    site's placement is its pos/quat in the top body.
+    """
+    import pinocchio as pin
+
+    worldbody = ET.parse(path).getroot().find("worldbody")
+    top = worldbody.find("body") if worldbody is not None else None
+    if top is None or top.find("joint") is not None or top.find("freejoint") is not None:
+        return
+    for site in top.findall("site"):
+        name = site.get("name")
+        if not name or model.existFrame(name):
+            continue
+        if any(site.get(k) for k in ("euler", "axisangle", "xyaxes", "zaxis")):
+            raise ConfigError(f"{path}: site '{name}': give the orientation of a site in the root body as quat")
+        pos = np.array([float(v) for v in site.get("pos", "0 0 0").split()])
+        w, x, y, z = (float(v) for v in site.get("quat", "1 0 0 0").split())
+        R = pin.Quaternion(w, x, y, z).normalized().matrix()
+        model.addFrame(pin.Frame(name, 0, 0, pin.SE3(R, pos), pin.FrameType.OP_FRAME))
 
 
 def _load_pinocchio(path: Path):
@@ -177,7 +203,9 @@ def _load_pinocchio(path: Path):
         if path.suffix.lower() == ".urdf":
             return pin.buildModelFromUrdf(str(path)), _urdf_checks(path)
         _mjcf_checks(path)
-        return pin.buildModelFromMJCF(str(path)), None
+        model = pin.buildModelFromMJCF(str(path))
+        _add_root_sites(model, path)
+        return model, None
     except ConfigError:
         raise
     except ET.ParseError as exc:

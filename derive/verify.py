@@ -59,10 +59,10 @@ class Report:
 
     def table(self) -> str:
         lines = [f"{self.reference}: max rel error allowed {self.tol:.0e}",
-                 f"  {'term':28s} {'max abs err':>12s} {'max rel err':>12s} {'states':>7s}  result"]
+                 f"  {'term':36s} {'max abs err':>12s} {'max rel err':>12s} {'states':>7s}  result"]
         for name, e in self.errors.items():
             verdict = "ok" if e.rel <= self.tol else "FAIL"
-            lines.append(f"  {name:28s} {e.abs:12.3e} {e.rel:12.3e} {e.states:7d}  {verdict}")
+            lines.append(f"  {name:36s} {e.abs:12.3e} {e.rel:12.3e} {e.states:7d}  {verdict}")
         lines.extend(f"  FAIL: {p}" for p in self.problems)
         return "\n".join(lines)
 
@@ -152,12 +152,13 @@ def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float 
 
 
 def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-10, mujoco: bool = True,
-                  mujoco_states: int = 20, out=sys.stdout) -> int:
+                  mujoco_states: int = 20, out=None) -> int:
     """Run both checks on a folder and print their tables; 0 if every term is within tolerance."""
     from tqdm import tqdm
 
     from ifpc.runtime import load
 
+    out = out or sys.stdout
     folder = Path(folder)
     if states < 1:
         raise ConfigError(f"--states: expected a positive number, got {states}")

@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Set up (idempotent) and run the whole test suite. pytest's own exit code is the result:
+# 0 all passed, 1 failures, 5 no test collected (a failure too).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+.venv/bin/ifpc derive robots/hrp2_sagittal/robot.toml --check
+.venv/bin/ifpc derive robots/talos/robot.toml --check
+exec .venv/bin/python -m pytest "$@"

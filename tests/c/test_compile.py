@@ -1,0 +1,79 @@
+"""The generated C: C99 with only <math.h>, no allocation or mutable globals, clean under gcc, clang and g++."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+WARN = ["-Wall", "-Wextra", "-Werror", "-pedantic"]
+COMPILERS = [c for c in ("gcc", "clang") if shutil.which(c)]
+
+
+def sources(repo, robot):
+    return sorted((repo / "generated" / robot / "src").glob("*.c"))
+
+
+def test_both_compilers_available():
+    assert COMPILERS == ["gcc", "clang"], f"found only {COMPILERS}: install clang (.ci/run does)"
+
+
+@pytest.mark.parametrize("cc", COMPILERS)
+def test_compiles_clean_c99(cc, robot, repo, tmp_path):
+    folder = repo / "generated" / robot
+    for src in sources(repo, robot):
+        res = subprocess.run([cc, "-std=c99", *WARN, "-O0", "-fsyntax-only", f"-I{folder / 'include'}", str(src)],
+                             capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr
+
+
+def test_header_compiles_as_cpp(robot, repo, tmp_path):
+    folder = repo / "generated" / robot
+    cpp = tmp_path / "use.cpp"
+    cpp.write_text(f'#include "{robot}.h"\nint main() {{ {robot}_terms_t t; double th[{robot.upper()}_NJ] = {{0}};\n'
+                   f'  return {robot}_terms(th, th, &t); }}\n')
+    res = subprocess.run(["g++", "-std=c++17", *WARN, f"-I{folder / 'include'}", "-c", str(cpp), "-o", str(tmp_path / "use.o")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_only_math_h_no_malloc_no_mutable_globals(robot, repo):
+    for src in sources(repo, robot) + [repo / "generated" / robot / "include" / f"{robot}.h"]:
+        text = src.read_text()
+        includes = re.findall(r"#include\s*[<\"]([^>\"]+)[>\"]", text)
+        assert set(includes) <= {"math.h", f"{robot}.h"}, (src.name, includes)
+        assert not re.search(r"\b(malloc|calloc|realloc|free|alloca)\s*\(", text), src.name
+        # file-scope declarations: only the function definitions (no static or global data)
+        file_scope = [l for l in text.splitlines() if l and not l.startswith((" ", "\t", "#", "/*", " *", "}", "{"))]
+        for line in file_scope:
+            assert line.startswith(("int ", "typedef ", "extern ")) or line.startswith(f"}} {robot}"), (src.name, line)
+
+
+def test_combined_terms_equal_single_terms(robot, compiled):
+    model = compiled(robot)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        th, dth = rng.uniform(-1, 1, model.nj), rng.normal(size=model.nj)
+        t = model.terms(th, dth)
+        np.testing.assert_array_equal(t["com"], model.com(th))
+        np.testing.assert_allclose(t["d21"].ravel(), model.d21(th).ravel(), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(t["mass_matrix"].ravel(), model.mass_matrix(th).ravel(), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(t["vc2"], model.vc2(th, dth), rtol=0, atol=1e-11)
+        np.testing.assert_allclose(t["bias"], model.bias(th, dth), rtol=0, atol=1e-11)
+        np.testing.assert_allclose(t["gravity"], model.gravity(th), rtol=0, atol=1e-11)
+        np.testing.assert_allclose(t["g2"], model.g2(th), rtol=0, atol=1e-11)
+        np.testing.assert_allclose(t["momentum"], model.momentum(th, dth), rtol=0, atol=1e-11)
+        pose, jac = model.base_pose(th)
+        np.testing.assert_allclose(t["base_pose"].ravel(), pose.ravel(), atol=1e-14)
+        for e, name in enumerate(model.extremity_names):
+            ext = model.extremity(name, th, dth)
+            nt, nj = model.nt, model.nj
+            full = t["ext_jac"].reshape(-1, nt, nj)[e]
+            np.testing.assert_allclose(full[:, ext.joints], ext.jac, atol=1e-14)
+            others = [j for j in range(nj) if j not in ext.joints]
+            assert np.all(full[:, others] == 0)
+            np.testing.assert_allclose(t["ext_pose"].reshape(-1, 4, 4)[e], ext.pose, atol=1e-14)
+            np.testing.assert_allclose(t["ext_jdot_dtheta"].reshape(-1, nt)[e], ext.jdot_dtheta, atol=1e-12)
