@@ -62,14 +62,6 @@ def _c_array(values, fmt=repr) -> str:
     return "{ " + ", ".join(fmt(v) for v in values) + " }"
 
 
-def _c_real(x: float) -> str:
-    if x == float("inf"):
-        return "1e300"
-    if x == float("-inf"):
-        return "-1e300"
-    return repr(float(x))
-
-
 class Generator:
     """Everything needed to render one robot's folder."""
 
@@ -93,6 +85,13 @@ class Generator:
         self.spec_hash = hashlib.sha256(json.dumps(self.spec, sort_keys=True).encode()).hexdigest()[:16]
 
     # -- C spelling --------------------------------------------------------------
+    def num(self, x: float) -> str:
+        """A number of the header in the folder's real type; infinite limits become a huge finite value."""
+        if abs(x) == float("inf"):
+            big = "1e300" if self.real.ctype == "double" else "1e30f"
+            return big if x > 0 else "-" + big
+        return self.real.literal(x)
+
     def dim(self, token: str) -> str:
         """A dimension expression with the robot's macros: 'NT * NJ' -> 'TALOS_RF_NT * TALOS_RF_NJ'."""
         return " ".join(f"{self.upper}_{t}" if t[0].isalpha() else t for t in token.split())
@@ -137,20 +136,20 @@ class Generator:
             ("NT", str(self.nt), "Rows of a wrench, momentum or twist: 6 (x y z rx ry rz) or 3 in the plane (x z pitch)."),
             ("NE", str(len(tree.extremities)), "Number of free extremities."),
             ("PLANAR", "1" if cfg.planar else "0", "1 for a sagittal (planar) model."),
-            ("MASS", repr(tree.mass), "Total mass m_T, kg."),
-            ("G0", repr(G0), "Gravity g0, m/s^2 (gravity is -g0 e_z in S)."),
+            ("MASS", self.num(tree.mass), "Total mass m_T, kg."),
+            ("G0", self.num(G0), "Gravity g0, m/s^2 (gravity is -g0 e_z in S)."),
             ("JOINT_NAMES", _c_array(tree.joint_names, lambda s: json.dumps(s)), "Joint names in theta order, as in the model file."),
-            ("THETA_MIN", _c_array([j.lower for j in tree.joints], _c_real), "Lower joint limits, rad or m."),
-            ("THETA_MAX", _c_array([j.upper for j in tree.joints], _c_real), "Upper joint limits, rad or m."),
-            ("POSTURE", _c_array(posture, _c_real), "Reference posture (config [posture], 0 elsewhere), rad or m."),
+            ("THETA_MIN", _c_array([j.lower for j in tree.joints], self.num), "Lower joint limits, rad or m."),
+            ("THETA_MAX", _c_array([j.upper for j in tree.joints], self.num), "Upper joint limits, rad or m."),
+            ("POSTURE", _c_array(posture, self.num), "Reference posture (config [posture], 0 elsewhere), rad or m."),
         ]
         if cfg.sole is not None:
             s = cfg.sole
             d += [
-                ("SOLE_X_FRONT", repr(s.x_front), "Support sole front edge x_RFF in S, m (eq. 7)."),
-                ("SOLE_X_BACK", repr(s.x_back), "Support sole back edge x_RFB in S, m (eq. 7)."),
-                ("SOLE_Y_LEFT", repr(s.y_left), "Support sole left edge in S, m (eq. 8)."),
-                ("SOLE_Y_RIGHT", repr(s.y_right), "Support sole right edge in S, m (eq. 8)."),
+                ("SOLE_X_FRONT", self.num(s.x_front), "Support sole front edge x_RFF in S, m (eq. 7)."),
+                ("SOLE_X_BACK", self.num(s.x_back), "Support sole back edge x_RFB in S, m (eq. 7)."),
+                ("SOLE_Y_LEFT", self.num(s.y_left), "Support sole left edge in S, m (eq. 8)."),
+                ("SOLE_Y_RIGHT", self.num(s.y_right), "Support sole right edge in S, m (eq. 8)."),
             ]
         if tree.extremities:
             ncs = [len(tree.chains[e]) for e in tree.extremities]

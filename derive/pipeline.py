@@ -12,25 +12,34 @@ from .model import build_tree
 from .specs import build_terms
 
 
-def derive(config_path, *, out=None, backend: str = "casadi", real: str = "double", latex: bool = False):
-    """Derive and render a robot's folder in memory: returns (generator, {relative path: bytes})."""
+def derive(config_path, *, out=None, backend: str = "casadi", real: str = "double", latex=None):
+    """Derive and render a robot's folder in memory: returns (generator, {relative path: bytes}).
+
+    With `latex` (a path, SymPy backend only) the closed-form model is rendered too, as
+    `gen.latex = (path, markdown text)`; nothing is written here.
+    """
     from .cli import default_out
 
     config = load_config(config_path)
+    if backend == "sympy" and not config.planar:
+        raise ConfigError(f"{config.path}: key 'planar': --backend sympy derives sagittal models only "
+                          f"(planar = true); use the default CasADi backend for 3D models")
+    if latex and backend != "sympy":
+        raise ConfigError("--latex needs --backend sympy")
     tree = build_tree(config)
     if backend == "sympy":
-        if not config.planar:
-            raise ConfigError(f"{config.path}: key 'planar': --backend sympy derives sagittal models only "
-                              f"(planar = true); use the default CasADi backend for 3D models")
         from .sympy_backend import build_terms_sympy
 
         derived = build_terms_sympy(tree, config)
-    elif latex:
-        raise ConfigError("--latex needs --backend sympy")
     else:
         derived = build_terms(tree, config.planar)
     dest = Path(out) if out is not None else default_out(config.name)
     gen = Generator(config, tree, derived, real=FLOAT if real == "float" else DOUBLE, backend=backend, dest=dest)
     files = gen.render()
     gen.last_manifest = json.loads(files["MANIFEST.json"])
+    gen.latex = None
+    if latex:
+        from .sympy_backend import latex_markdown
+
+        gen.latex = (Path(latex), latex_markdown(derived, tree, config))
     return gen, files

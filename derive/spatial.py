@@ -86,12 +86,21 @@ class Inertia:
     def of_body(mass: float, com: np.ndarray, inertia_c: np.ndarray, R: ca.SX, p: ca.SX) -> "Inertia":
         """A body's inertia about O given its pose (R, p) in S and CoM data in its own frame.
 
-        c = p + R c_b, I_O = R I_c R^T + m ([c]x^T [c]x)   (parallel axis theorem)
+        c = p + R c_b, I_O = R I_c R^T + m ([c]x^T [c]x)   (parallel axis theorem); only the
+        six distinct entries of the symmetric I_O are computed.
         """
         c = p + ca.mtimes(R, const(com))
-        Ic = ca.mtimes(ca.mtimes(R, const(inertia_c)), R.T)
-        cx = skew(c)
-        return Inertia(ca.SX(mass), mass * c, Ic - mass * ca.mtimes(cx, cx))
+        A = ca.mtimes(R, const(inertia_c))
+        I = ca.SX(3, 3)
+        for i in range(3):
+            for j in range(i, 3):
+                # (R I_c R^T)_ij + m (|c|^2 delta_ij - c_i c_j)
+                v = ca.dot(A[i, :].T, R[j, :].T) - mass * c[i] * c[j]
+                if i == j:
+                    v = v + mass * ca.sumsqr(c)
+                I[i, j] = v
+                I[j, i] = v
+        return Inertia(ca.SX(mass), mass * c, I)
 
     def __add__(self, other: "Inertia") -> "Inertia":
         return Inertia(self.m + other.m, self.h + other.h, self.I + other.I)

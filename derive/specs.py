@@ -59,8 +59,8 @@ def rows(expr: ca.SX, planar: bool) -> ca.SX:
 class Derived:
     """The symbolic model: the input symbols, every term, and how this backend stacks matrices.
 
-    Expressions are CasADi SX here; the SymPy backend fills the same structure with SymPy
-    matrices and its own `vstack` and `zeros`.
+    Expressions are CasADi SX here; the SymPy backend fills the same structure (`model_terms`)
+    with SymPy matrices and its own `vstack` and `zeros`.
     """
 
     theta: object
@@ -69,10 +69,11 @@ class Derived:
     terms: list[Term]
     vstack: object = ca.vertcat
     zeros: object = ca.SX.zeros
+    source: object = None   # backend-specific: the SymPy backend keeps its exact Lagrangian here
 
 
 def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
-    """Derive every IFPC model term of `tree` symbolically and describe its C function."""
+    """Derive every IFPC model term of `tree` symbolically (CasADi) and describe its C function."""
     n = len(tree.joints)
     theta, dtheta = ca.SX.sym("theta", n), ca.SX.sym("dtheta", n)
     kin = Kinematics(tree, theta, dtheta).run()
@@ -82,6 +83,34 @@ def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
     dyn = rnea(kin, inertias, g0)
     base_T, base_J = base_jacobian(kin, tree.base)
     nt = 3 if planar else 6
+    exprs = {
+        "com": com(composite, tree.mass),
+        "momentum": rows(ca.mtimes(d21, dtheta), planar),
+        "d21": rows(d21, planar),
+        "vc2": rows(dyn["vc2"], planar),
+        "g2": rows(dyn["g2"], planar),
+        "mass_matrix": crba(kin, composite),
+        "bias": dyn["vc1"],
+        "gravity": dyn["g1"],
+        "base_pose": base_T,
+        "base_jac": rows(base_J, planar),
+        "extremities": {},
+    }
+    for name, frame in tree.extremities.items():
+        T, J, acc = extremity_jacobian(kin, tree.base, frame, tree.chains[name])
+        exprs["extremities"][name] = (T, rows(J, planar), rows(acc, planar))
+    return Derived(theta, dtheta, nt, model_terms(tree, nt, exprs))
+
+
+def model_terms(tree: Tree, nt: int, exprs: dict) -> list[Term]:
+    """The C functions of a model, in order, from its expressions (either backend's).
+
+    `exprs` holds com (3), momentum (nt), d21 (nt x nj), vc2, g2 (nt), mass_matrix (nj x nj),
+    bias, gravity (nj), base_pose (4 x 4), base_jac (nt x nj) and extremities: {name: (pose
+    (4 x 4), jac (nt x chain), jdot_dtheta (nt))}, with the rows of a planar model already
+    reduced to (x, z, pitch).
+    """
+    n = len(tree.joints)
     ntd = "NT"
 
     def vec(name, size, dim, doc, expr):
@@ -89,32 +118,31 @@ def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
 
     terms = [
         Term("com", "Centre of mass r_G of the whole robot, in S.", ("theta",), (
-            vec("com", 3, "3", "r_G (x, y, z) in S, m", com(composite, tree.mass)),)),
+            vec("com", 3, "3", "r_G (x, y, z) in S, m", exprs["com"]),)),
         Term("momentum", "Momentum about RF, h_S = (m_T dr_G ; r_G x m_T dr_G + L_G) (eq. 4's iQ), in S.",
              ("theta", "dtheta"), (
-            vec("momentum", nt, ntd, "h_S (nt), linear (N s) then angular (N m s)", rows(ca.mtimes(d21, dtheta), planar)),)),
+            vec("momentum", nt, ntd, "h_S (nt), linear (N s) then angular (N m s)", exprs["momentum"]),)),
         Term("d21", "D21 = d h_S / d dtheta (eq. 14-15), so that Q_inertial = D21 ddtheta + vC2.", ("theta",), (
-            Output("d21", nt, n, (ntd, "NJ"), "D21 (nt x nj), row-major", rows(d21, planar)),)),
+            Output("d21", nt, n, (ntd, "NJ"), "D21 (nt x nj), row-major", exprs["d21"]),)),
         Term("vc2", "vC2 = dD21/dt dtheta: the velocity part of dh_S/dt (eq. 14-15).", ("theta", "dtheta"), (
-            vec("vc2", nt, ntd, "vC2 (nt)", rows(dyn["vc2"], planar)),)),
+            vec("vc2", nt, ntd, "vC2 (nt)", exprs["vc2"]),)),
         Term("g2", "g2 = (m_T g0 e_z ; r_G x m_T g0 e_z): D21 ddtheta + vC2 + g2 = Q_RF (eq. 15).", ("theta",), (
-            vec("g2", nt, ntd, "g2 (nt), N and N m", rows(dyn["g2"], planar)),)),
+            vec("g2", nt, ntd, "g2 (nt), N and N m", exprs["g2"]),)),
         Term("mass_matrix", "D11: joint-space inertia of the tree rooted at the fixed foot (eq. 13).", ("theta",), (
-            Output("mass_matrix", n, n, ("NJ", "NJ"), "D11 (nj x nj), symmetric, row-major", crba(kin, composite)),)),
+            Output("mass_matrix", n, n, ("NJ", "NJ"), "D11 (nj x nj), symmetric, row-major", exprs["mass_matrix"]),)),
         Term("bias", "vC1: Coriolis and centrifugal joint torques at the fixed foot (eq. 13).", ("theta", "dtheta"), (
-            vec("bias", n, "NJ", "vC1 (nj), N m or N", dyn["vc1"]),)),
+            vec("bias", n, "NJ", "vC1 (nj), N m or N", exprs["bias"]),)),
         Term("gravity", "g1: gravity joint torques at the fixed foot, tau = D11 ddtheta + vC1 + g1 (eq. 13).", ("theta",), (
-            vec("gravity", n, "NJ", "g1 (nj), N m or N", dyn["g1"]),)),
+            vec("gravity", n, "NJ", "g1 (nj), N m or N", exprs["gravity"]),)),
         Term("base_pose", "Pose of the base B in S and its twist Jacobian.", ("theta",), (
-            Output("base_pose", 4, 4, ("16",), "homogeneous pose of B in S (4 x 4), row-major", base_T),
+            Output("base_pose", 4, 4, ("16",), "homogeneous pose of B in S (4 x 4), row-major", exprs["base_pose"]),
             Output("base_jac", nt, n, (ntd, "NJ"), "(velocity of B's origin ; angular velocity) in S axes (nt x nj), row-major",
-                   rows(base_J, planar)),
+                   exprs["base_jac"]),
         )),
     ]
     for name, frame in tree.extremities.items():
-        chain = tree.chains[name]
-        T, J, acc = extremity_jacobian(kin, tree.base, frame, chain)
-        k = len(chain)
+        T, J, acc = exprs["extremities"][name]
+        k = len(tree.chains[name])
         upper = name.upper()
         terms.append(Term(
             f"extremity_{name}",
@@ -123,10 +151,10 @@ def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
                 Output("pose", 4, 4, ("16",), f"pose of {frame.name} in B (4 x 4), row-major", T),
                 Output("jac", nt, k, (ntd, f"{upper}_NC"),
                        f"J (nt x {upper}_NC) over the chain joints {upper}_JOINTS, rows (velocity of the origin ; angular velocity), row-major",
-                       rows(J, planar)),
-                vec("jdot_dtheta", nt, ntd, "J' dtheta (nt): acceleration of the frame in B when ddtheta = 0", rows(acc, planar)),
+                       J),
+                vec("jdot_dtheta", nt, ntd, "J' dtheta (nt): acceleration of the frame in B when ddtheta = 0", acc),
             )))
-    return Derived(theta, dtheta, nt, terms)
+    return terms
 
 
 def full_width(derived: Derived, J, joints: list[int], n: int):

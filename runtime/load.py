@@ -3,6 +3,9 @@
     model = ifpc.runtime.load("generated/talos_rf")
     model.d21(theta)            # (nt, nj) numpy array
     model.extremity("right_hand", theta, dtheta).jac
+
+A folder derived with `--real float` loads the same way (`model.real == "float"`): inputs are
+rounded to float32 on the way in, outputs widened back to float64 numpy arrays.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-pedantic")
+# C type of a folder's `real` (MANIFEST.json) -> (ctypes type, numpy dtype).
+REALS = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
 
 
 class BuildError(RuntimeError):
@@ -95,7 +100,11 @@ class ExtremityState:
 
 
 class Model:
-    """A compiled generated folder. All arrays are float64 numpy arrays in the folder's conventions."""
+    """A compiled generated folder. All arrays are float64 numpy arrays in the folder's conventions.
+
+    `real` is the folder's C type ("double" or "float"); a float folder is called with its
+    inputs rounded to float32 and returns its float32 results widened to float64.
+    """
 
     def __init__(self, folder: Path):
         self.folder = Path(folder).resolve()
@@ -104,8 +113,10 @@ class Model:
             raise FileNotFoundError(f"{self.folder}: no MANIFEST.json (not a folder written by `ifpc derive`)")
         self.manifest = json.loads(manifest_path.read_text())
         robot = self.manifest["robot"]
-        if self.manifest.get("real", "double") != "double":
-            raise ValueError(f"{self.folder}: the Python binding loads double builds only (this one is {self.manifest['real']})")
+        self.real: str = self.manifest.get("real", "double")
+        if self.real not in REALS:
+            raise ValueError(f"{self.folder}: unknown real type {self.real!r} in MANIFEST.json (expected double or float)")
+        self._ctype, self._dtype = REALS[self.real]
         self.name: str = robot["name"]
         self.nj: int = robot["nj"]
         self.nt: int = robot["nt"]
@@ -122,10 +133,10 @@ class Model:
         self._fields = terms["fields"]
 
         class Terms(ctypes.Structure):
-            _fields_ = [(f["name"], ctypes.c_double * (f["rows"] * f["cols"])) for f in self._fields]
+            _fields_ = [(f["name"], self._ctype * (f["rows"] * f["cols"])) for f in self._fields]
 
         self._terms_type = Terms
-        dptr = ctypes.POINTER(ctypes.c_double)
+        dptr = ctypes.POINTER(self._ctype)
         for f in self.manifest["functions"]:
             fn = getattr(self.lib, f"{self.name}_{f['name']}")
             fn.restype = ctypes.c_int
@@ -136,7 +147,7 @@ class Model:
 
     # -- calls ---------------------------------------------------------------------
     def _vec(self, x, what: str) -> np.ndarray:
-        a = np.ascontiguousarray(x, dtype=np.float64)
+        a = np.ascontiguousarray(x, dtype=self._dtype)
         if a.shape != (self.nj,):
             raise ValueError(f"{what}: expected shape ({self.nj},), got {a.shape}")
         return a
@@ -147,11 +158,13 @@ class Model:
         args = [self._vec(x, n) for x, n in zip(inputs, spec["inputs"])]
         if len(args) != len(spec["inputs"]):
             raise TypeError(f"{name} takes {len(spec['inputs'])} inputs ({', '.join(spec['inputs'])})")
-        outs = [np.zeros(o["rows"] * o["cols"]) for o in spec["outputs"]]
-        ptrs = [a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in args + outs]
+        outs = [np.zeros(o["rows"] * o["cols"], dtype=self._dtype) for o in spec["outputs"]]
+        ptrs = [a.ctypes.data_as(ctypes.POINTER(self._ctype)) for a in args + outs]
         rc = getattr(self.lib, f"{self.name}_{name}")(*ptrs)
         if rc != 0:
             raise RuntimeError(f"{self.name}_{name} returned {rc}")
+        if self._dtype is not np.float64:
+            outs = [o.astype(np.float64) for o in outs]
         return [o.reshape(s["rows"], s["cols"]) if s["cols"] > 1 else o for o, s in zip(outs, spec["outputs"])]
 
     def com(self, theta): return self.call("com", theta)[0]
@@ -179,13 +192,13 @@ class Model:
         """Every term from the combined `<prefix>_terms` hot path, by struct field name."""
         t, d = self._vec(theta, "theta"), self._vec(dtheta, "dtheta")
         out = self._terms_type()
-        dptr = ctypes.POINTER(ctypes.c_double)
+        dptr = ctypes.POINTER(self._ctype)
         rc = getattr(self.lib, f"{self.name}_terms")(t.ctypes.data_as(dptr), d.ctypes.data_as(dptr), ctypes.byref(out))
         if rc != 0:
             raise RuntimeError(f"{self.name}_terms returned {rc}")
         res = {}
         for f in self._fields:
-            a = np.array(getattr(out, f["name"]))
+            a = np.array(getattr(out, f["name"]), dtype=np.float64)
             res[f["name"]] = a.reshape(f["rows"], f["cols"]) if f["cols"] > 1 else a
         return res
 

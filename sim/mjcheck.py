@@ -20,7 +20,7 @@ from ifpc.sim.mjmodel import frame_pose, load_spec
 _FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
-__all__ = ["mujoco_terms", "build_model"]
+__all__ = ["mujoco_terms", "mujoco_momentum", "build_model"]
 
 
 
@@ -49,34 +49,9 @@ def _support_body_and_point(model, data, support_frame, support_offset):
     return R, p + R @ support_offset, bid
 
 
-def mujoco_terms(
-    model_path: str | os.PathLike,
-    *,
-    joint_names: Sequence[str],
-    locked: Mapping[str, float],
-    support_frame: str,
-    support_offset,
-    theta,
-    model: mujoco.MjModel | None = None,
-) -> dict:
-    """Mass, CoM in S and D11 = N^T M N from MuJoCo.
-
-    S is the body or site ``support_frame`` with its origin moved by
-    ``support_offset`` (in that frame's axes), held fixed at the world origin
-    with identity orientation.  ``theta`` are the values of ``joint_names`` (in
-    that order), ``locked`` holds the values of the remaining joints; every
-    non-root joint of the model must be in exactly one of the two.
-
-    M is ``mj_fullM`` of ``qM`` with armature (and every non-inertial term)
-    removed; N = [-J_b^-1 J_theta; I] maps the theta rates to all dofs, with
-    J = [jacp; jacr] = ``mj_jac`` of the point S on its body, J_b its six
-    free-joint columns and J_theta its theta columns; locked dofs get zero rows.
-
-    ``model`` may pass a model from :func:`build_model` to skip recompiling
-    (``model_path`` is then ignored).
-
-    Returns ``dict(mass=float, com=ndarray(3), mass_matrix=ndarray((n, n)))``.
-    """
+def _held(model_path, joint_names, locked, support_frame, support_offset, theta, model):
+    """(model, data, M, N) with S held at the world origin: positions computed (``mj_fwdPosition``),
+    M the full inertia matrix, N the (nv x n) map from theta rates to all dofs."""
     if model is None:
         model = build_model(model_path)
     joint_names = list(joint_names)
@@ -153,9 +128,74 @@ def mujoco_terms(
     N[free_v : free_v + 6, :] = -np.linalg.solve(J_b, J_theta)
     for col, dof in enumerate(theta_dofs):
         N[dof, col] = 1.0
+    return model, data, M, N
+
+
+def mujoco_terms(
+    model_path: str | os.PathLike,
+    *,
+    joint_names: Sequence[str],
+    locked: Mapping[str, float],
+    support_frame: str,
+    support_offset,
+    theta,
+    model: mujoco.MjModel | None = None,
+) -> dict:
+    """Mass, CoM in S and D11 = N^T M N from MuJoCo.
+
+    S is the body or site ``support_frame`` with its origin moved by
+    ``support_offset`` (in that frame's axes), held fixed at the world origin
+    with identity orientation.  ``theta`` are the values of ``joint_names`` (in
+    that order), ``locked`` holds the values of the remaining joints; every
+    non-root joint of the model must be in exactly one of the two.
+
+    M is ``mj_fullM`` of ``qM`` with armature (and every non-inertial term)
+    removed; N = [-J_b^-1 J_theta; I] maps the theta rates to all dofs, with
+    J = [jacp; jacr] = ``mj_jac`` of the point S on its body, J_b its six
+    free-joint columns and J_theta its theta columns; locked dofs get zero rows.
+
+    ``model`` may pass a model from :func:`build_model` to skip recompiling
+    (``model_path`` is then ignored).
+
+    Returns ``dict(mass=float, com=ndarray(3), mass_matrix=ndarray((n, n)))``.
+    """
+    model, data, M, N = _held(model_path, joint_names, locked, support_frame, support_offset, theta, model)
     D11 = N.T @ M @ N
     D11 = 0.5 * (D11 + D11.T)
 
     mass = float(np.sum(model.body_mass))
     com = data.subtree_com[0].copy()  # whole body, world = S
     return dict(mass=mass, com=com, mass_matrix=D11)
+
+
+def mujoco_momentum(
+    model_path: str | os.PathLike,
+    *,
+    joint_names: Sequence[str],
+    locked: Mapping[str, float],
+    support_frame: str,
+    support_offset,
+    theta,
+    dtheta,
+    model: mujoco.MjModel | None = None,
+) -> np.ndarray:
+    """Momentum about the origin of S, ``h_S = (m dr_G ; r_G x m dr_G + L_G)`` (6,), from MuJoCo.
+
+    S is held at the world origin as in :func:`mujoco_terms`; the base velocity comes
+    from the constraint (``qvel = N dtheta``, so S does not move).  ``mj_subtreeVel``
+    gives the CoM velocity and the angular momentum about the CoM of the root body's
+    subtree (the whole robot), which are moved to S here.
+    """
+    model, data, _, N = _held(model_path, joint_names, locked, support_frame, support_offset, theta, model)
+    dtheta = np.asarray(dtheta, dtype=float).reshape(-1)
+    if dtheta.shape != (len(list(joint_names)),):
+        raise ValueError(f"dtheta has {dtheta.size} values for {len(list(joint_names))} joint names")
+    data.qvel[:] = N @ dtheta
+    mujoco.mj_comVel(model, data)
+    mujoco.mj_subtreeVel(model, data)
+    root = 1  # the top body: its subtree is the whole robot
+    mass = float(model.body_subtreemass[root])
+    com = data.subtree_com[root]
+    lin = mass * data.subtree_linvel[root]
+    ang = np.cross(com, lin) + data.subtree_angmom[root]
+    return np.concatenate([lin, ang])

@@ -1,0 +1,765 @@
+/*
+ * ifpc: the Inertial Forces Posture Controller, one control tick. See ifpc.h.
+ */
+#include "ifpc.h"
+#include "ifpc_linalg.h"
+
+#include <math.h>
+
+#define NJ IFPC_NJ
+#define NT IFPC_NT
+#define NE IFPC_NE
+#define NE1 IFPC_NE1
+
+#define IFPC_MAGIC 0x49465043u /* "IFPC" */
+
+/* Compile-time checks: a negative array size stops the build. */
+typedef char ifpc_check_real_is_double[sizeof(((ifpc_terms_t *)0)->com[0]) == sizeof(double) ? 1 : -1];
+typedef char ifpc_check_nt[(NT == 3 && IFPC_PLANAR) || (NT == 6 && !IFPC_PLANAR) ? 1 : -1];
+typedef char ifpc_check_work[sizeof(((ifpc_state_t *)0)->work) / sizeof(double) >= IFPC_LA_SOLVE_WORK(IFPC_ROWS_MAX, NJ) ? 1 : -1];
+
+static const double theta_min[NJ] = IFPC_M(_THETA_MIN);
+static const double theta_max[NJ] = IFPC_M(_THETA_MAX);
+static const double posture_default[NJ] = IFPC_M(_POSTURE);
+#if NE > 0
+static const int ext_nc[NE] = IFPC_M(_EXT_NC);
+static const int ext_joints[NE][IFPC_M(_EXT_NC_MAX)] = IFPC_M(_EXT_JOINTS);
+#endif
+/* The nt rows of a 6D quantity: (x z pitch) in the plane, all six otherwise. */
+#if IFPC_PLANAR
+static const int rows6[NT] = {0, 2, 4};
+#else
+static const int rows6[NT] = {0, 1, 2, 3, 4, 5};
+#endif
+
+/* -- small helpers ----------------------------------------------------------- */
+
+static int all_finite(int n, const double *x) { return ifpc_la_all_finite(n, x); }
+
+/* c = a b for 4 x 4 homogeneous matrices. */
+static void pose_mul(const double *a, const double *b, double *c)
+{
+    int i, j, k;
+    for (i = 0; i < 4; ++i)
+        for (j = 0; j < 4; ++j) {
+            double s = 0.0;
+            for (k = 0; k < 4; ++k)
+                s += a[i * 4 + k] * b[k * 4 + j];
+            c[i * 4 + j] = s;
+        }
+}
+
+/* e[6] = (p_a - p_b ; log(R_a R_b^T)): the error of pose b towards pose a, in the axes of their common frame. */
+static void pose_error(const double *a, const double *b, double *e)
+{
+    double r[9];
+    int i, j, k;
+    for (i = 0; i < 3; ++i) {
+        e[i] = a[i * 4 + 3] - b[i * 4 + 3];
+        for (j = 0; j < 3; ++j) {
+            double s = 0.0;
+            for (k = 0; k < 3; ++k)
+                s += a[i * 4 + k] * b[j * 4 + k];
+            r[i * 3 + j] = s;
+        }
+    }
+    ifpc_la_so3_log(r, e + 3);
+}
+
+/* 1 if the 4 x 4 matrix is a rigid transform to 1e-6 (orthonormal rotation, det +1, last row 0 0 0 1). */
+static int is_rigid(const double *t)
+{
+    int i, j, k;
+    double det;
+    if (fabs(t[12]) > 1e-6 || fabs(t[13]) > 1e-6 || fabs(t[14]) > 1e-6 || fabs(t[15] - 1.0) > 1e-6)
+        return 0;
+    for (i = 0; i < 3; ++i)
+        for (j = 0; j < 3; ++j) {
+            double s = 0.0;
+            for (k = 0; k < 3; ++k)
+                s += t[k * 4 + i] * t[k * 4 + j];
+            if (fabs(s - (i == j ? 1.0 : 0.0)) > 1e-6)
+                return 0;
+        }
+    det = t[0] * (t[5] * t[10] - t[6] * t[9]) - t[1] * (t[4] * t[10] - t[6] * t[8]) + t[2] * (t[4] * t[9] - t[5] * t[8]);
+    return det > 0.0;
+}
+
+/* -- init / reset ------------------------------------------------------------- */
+
+void ifpc_gains_default(ifpc_gains_t *g)
+{
+    int r, e, j;
+    const double wf = 5.0, wp = 10.0, wj = 10.0;
+    if (!g)
+        return;
+    for (r = 0; r < NT; ++r) {
+        g->kF_v[r] = 3.0 * wf;
+        g->kF_p[r] = 3.0 * wf * wf;
+        g->kF_i[r] = wf * wf * wf;
+        g->kC_p[r] = 0.0;
+        for (e = 0; e < NE1; ++e) {
+            g->kP_v[e][r] = 2.0 * wp;
+            g->kP_p[e][r] = wp * wp;
+        }
+    }
+    for (j = 0; j < NJ; ++j) {
+        g->kJ_v[j] = 2.0 * wj;
+        g->kJ_p[j] = wj * wj;
+    }
+    g->rcond_support = 1e-3;
+    g->rcond_ext = 2e-3;
+    g->limit_tol = 1e-3;
+    g->integrate_measured = 0;
+}
+
+/* Groups of the extremities in `use` that share joints (connected components), for one phase. */
+static void make_groups(ifpc_state_t *st, int ph, const int *use)
+{
+#if NE > 0
+    int comp[NE], e, f, c, k, changed, it;
+    for (e = 0; e < NE; ++e)
+        comp[e] = e;
+    /* label propagation: at most NE rounds */
+    for (it = 0; it < NE; ++it) {
+        changed = 0;
+        for (e = 0; e < NE; ++e)
+            for (f = 0; f < NE; ++f) {
+                int shared = 0, a, b;
+                if (!use[e] || !use[f] || comp[f] >= comp[e])
+                    continue;
+                for (a = 0; a < ext_nc[e]; ++a)
+                    for (b = 0; b < ext_nc[f]; ++b)
+                        if (ext_joints[e][a] == ext_joints[f][b])
+                            shared = 1;
+                if (shared) {
+                    comp[e] = comp[f];
+                    changed = 1;
+                }
+            }
+        if (!changed)
+            break;
+    }
+    st->n_groups[ph] = 0;
+    for (c = 0; c < NE; ++c) {
+        int g = st->n_groups[ph], ne = 0, nj = 0, j;
+        char in[NJ];
+        for (j = 0; j < NJ; ++j)
+            in[j] = 0;
+        for (e = 0; e < NE; ++e) {
+            if (!use[e] || comp[e] != c)
+                continue;
+            st->group_ext[ph][g][ne++] = e;
+            for (k = 0; k < ext_nc[e]; ++k)
+                in[ext_joints[e][k]] = 1;
+        }
+        if (!ne)
+            continue;
+        for (j = 0; j < NJ; ++j)
+            if (in[j])
+                st->group_joints[ph][g][nj++] = j;
+        st->group_ne[ph][g] = ne;
+        st->group_nj[ph][g] = nj;
+        st->n_groups[ph]++;
+    }
+#else
+    (void)use;
+    st->n_groups[ph] = 0;
+#endif
+}
+
+int ifpc_init(ifpc_state_t *st, double dt, int second_foot)
+{
+    char role[NJ]; /* 0 free, 1 support, 2 in an extremity chain */
+    double zero[NJ];
+    int j, e, r, use[NE1];
+    if (!st)
+        return IFPC_BAD_ARG;
+    st->magic = 0;
+    st->ready = 0;
+    if (!(dt > 0.0) || !(dt < 1.0) || second_foot < -1 || second_foot >= NE)
+        return IFPC_BAD_ARG;
+    st->dt = dt;
+    st->second_foot = second_foot;
+    for (j = 0; j < NJ; ++j) {
+        zero[j] = 0.0;
+        role[j] = 0;
+    }
+    if (IFPC_TERMS(posture_default, zero, &st->terms) != 0)
+        return IFPC_BAD_MODEL;
+    /* The support chain S -> B: exactly the joints that move B, i.e. nonzero columns of base_jac. */
+    st->n_support = 0;
+    for (j = 0; j < NJ; ++j) {
+        double s = 0.0;
+        for (r = 0; r < NT; ++r)
+            s += fabs(st->terms.base_jac[r * NJ + j]);
+        if (s > 0.0) {
+            st->support[st->n_support++] = j;
+            role[j] = 1;
+        }
+    }
+    if (st->n_support < NT)
+        return IFPC_BAD_MODEL; /* eq. 19 needs at least NT support joints */
+#if NE > 0
+    for (e = 0; e < NE; ++e)
+        for (j = 0; j < ext_nc[e]; ++j) {
+            int k = ext_joints[e][j];
+            if (k < 0 || k >= NJ || role[k] == 1)
+                return IFPC_BAD_MODEL;
+            role[k] = 2;
+        }
+#endif
+    st->n_posture = 0;
+    for (j = 0; j < NJ; ++j)
+        if (role[j] == 0)
+            st->posture[st->n_posture++] = j;
+    st->n_foot = 0;
+    if (second_foot >= 0) {
+#if NE > 0
+        /* the second foot's chain must be its own (shares no joint with another extremity) */
+        for (e = 0; e < NE; ++e) {
+            int a, b;
+            if (e == second_foot)
+                continue;
+            for (a = 0; a < ext_nc[e]; ++a)
+                for (b = 0; b < ext_nc[second_foot]; ++b)
+                    if (ext_joints[e][a] == ext_joints[second_foot][b])
+                        return IFPC_BAD_MODEL;
+        }
+        for (j = 0; j < ext_nc[second_foot]; ++j)
+            st->foot[st->n_foot++] = ext_joints[second_foot][j];
+        if (st->n_foot < NT)
+            return IFPC_BAD_MODEL;
+#endif
+    }
+    for (e = 0; e < NE1; ++e)
+        use[e] = e < NE;
+    make_groups(st, IFPC_SINGLE, use);
+    if (second_foot >= 0)
+        use[second_foot] = 0;
+    make_groups(st, IFPC_DOUBLE, use);
+    st->magic = IFPC_MAGIC;
+    return IFPC_OK;
+}
+
+int ifpc_reset(ifpc_state_t *st, const double *theta, const double *dtheta)
+{
+    int j, r;
+    double zero[NJ];
+    if (!st || !theta)
+        return IFPC_BAD_ARG;
+    if (st->magic != IFPC_MAGIC)
+        return IFPC_NOT_READY;
+    st->ready = 0;
+    for (j = 0; j < NJ; ++j)
+        zero[j] = 0.0;
+    if (!dtheta)
+        dtheta = zero;
+    if (!all_finite(NJ, theta) || !all_finite(NJ, dtheta))
+        return IFPC_BAD_INPUT;
+    for (j = 0; j < NJ; ++j)
+        if (theta[j] < theta_min[j] || theta[j] > theta_max[j])
+            return IFPC_OUT_OF_LIMITS;
+    if (IFPC_TERMS(theta, dtheta, &st->terms) != 0 || !all_finite(NT, st->terms.momentum))
+        return IFPC_NUMERIC;
+    for (j = 0; j < NJ; ++j) {
+        st->theta_meas[j] = theta[j];
+        st->theta_ref[j] = theta[j];
+        st->dtheta_ref[j] = dtheta[j];
+        st->ddtheta_ref[j] = 0.0;
+        st->tau[j] = st->terms.bias[j] + st->terms.gravity[j];
+    }
+    for (r = 0; r < NT; ++r) {
+        st->h_prev[r] = st->terms.momentum[r];
+        st->int_h[r] = 0.0;
+        st->iii_err[r] = 0.0;
+    }
+    for (j = 0; j < 16; ++j)
+        st->foot_contact[j] = (j % 5 == 0) ? 1.0 : 0.0;
+    st->phase = IFPC_SINGLE;
+    st->ticks = 0;
+    st->ready = 1;
+    return IFPC_OK;
+}
+
+/* iiQ (eq. 5) from the com and the integral of h_S: linear rows m_T r_G, angular rows the integral. */
+static void measured_iiq(const ifpc_terms_t *t, const double *int_h, double *iiq)
+{
+    int r;
+    for (r = 0; r < NT; ++r) {
+        int k = rows6[r];
+        iiq[r] = k < 3 ? IFPC_MASS * t->com[k] : int_h[r];
+    }
+}
+
+void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref)
+{
+    int r, e, k;
+    if (!st || !ref)
+        return;
+    ref->phase = st->phase;
+    measured_iiq(&st->terms, st->int_h, ref->iiQ);
+    for (r = 0; r < NT; ++r) {
+        ref->Q[r] = 0.0;
+        ref->iQ[r] = 0.0;
+    }
+    for (e = 0; e < NE1; ++e) {
+        for (k = 0; k < 16; ++k)
+#if NE > 0
+            ref->ext_pose[e][k] = st->terms.ext_pose[e][k];
+#else
+            ref->ext_pose[e][k] = (k % 5 == 0) ? 1.0 : 0.0;
+#endif
+        for (r = 0; r < NT; ++r) {
+            ref->ext_vel[e][r] = 0.0;
+            ref->ext_acc[e][r] = 0.0;
+        }
+    }
+    for (k = 0; k < NJ; ++k)
+        ref->posture[k] = st->theta_meas[k];
+}
+
+/* -- tick --------------------------------------------------------------------- */
+
+/* On an error: the last valid references, the status, nothing else. */
+static int fail(const ifpc_state_t *st, ifpc_out_t *out, int status)
+{
+    int j;
+    char *p = (char *)out;
+    size_t i;
+    for (i = 0; i < sizeof *out; ++i)
+        p[i] = 0;
+    if (st && st->magic == IFPC_MAGIC && st->ready) {
+        for (j = 0; j < NJ; ++j) {
+            out->theta_ref[j] = st->theta_ref[j];
+            out->dtheta_ref[j] = st->dtheta_ref[j];
+            out->ddtheta_ref[j] = st->ddtheta_ref[j];
+            out->tau[j] = st->tau[j];
+        }
+    }
+    out->status = status;
+    return status;
+}
+
+static int gains_ok(const ifpc_gains_t *g)
+{
+    int e;
+    for (e = 0; e < NE1; ++e)
+        if (!all_finite(NT, g->kP_v[e]) || !all_finite(NT, g->kP_p[e]))
+            return 0;
+    return all_finite(NT, g->kF_v) && all_finite(NT, g->kF_p) && all_finite(NT, g->kF_i) && all_finite(NJ, g->kJ_v) && all_finite(NJ, g->kJ_p) && all_finite(NT, g->kC_p) &&
+           g->rcond_support >= 0.0 && g->rcond_support < 1.0 && g->rcond_ext >= 0.0 && g->rcond_ext < 1.0 &&
+           g->limit_tol >= 0.0 && g->limit_tol < HUGE_VAL;
+}
+
+/* Joint-space PD to the posture: ddtheta_j = kJ_p (posture_j - theta_j) - kJ_v dtheta_j. */
+static double posture_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const double *theta, const double *dtheta, int j)
+{
+    return g->kJ_p[j] * (ref->posture[j] - theta[j]) - g->kJ_v[j] * dtheta[j];
+}
+
+#if NE > 0
+/* Rows of one extremity: b = uP - J' dtheta (eqs. 16-17) and the pose error; J rows written to a (n columns = joints). */
+static void ext_task(const ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const double *dtheta, int e,
+                     const int *joints, int n, double *a, double *b, double *err)
+{
+    const ifpc_terms_t *t = &st->terms;
+    double e6[6], v[NT];
+    int r, c;
+    pose_error(ref->ext_pose[e], t->ext_pose[e], e6);
+    for (r = 0; r < NT; ++r) {
+        const double *jr = &t->ext_jac[e][r * NJ];
+        double s = 0.0;
+        for (c = 0; c < ext_nc[e]; ++c)
+            s += jr[ext_joints[e][c]] * dtheta[ext_joints[e][c]];
+        v[r] = s;
+        for (c = 0; c < n; ++c)
+            a[r * n + c] = jr[joints[c]];
+        err[r] = e6[rows6[r]];
+        b[r] = ref->ext_acc[e][r] + g->kP_v[e][r] * (ref->ext_vel[e][r] - v[r]) + g->kP_p[e][r] * err[r] -
+               t->ext_jdot_dtheta[e][r];
+    }
+}
+#endif
+
+/* The closure rows of the second foot f: C dtheta = twist of the foot in S, in B axes (C = X base_jac + ext_jac[f]), into a (NT x NJ). */
+static void closure_matrix(const ifpc_terms_t *t, int f, double *c)
+{
+#if NE > 0
+    /* X maps the base twist in S (v_B ; w_B) to R^T v_B - [p]x R^T w_B ; R^T w_B, p = foot origin in B */
+    double x6[36], p[3];
+    const double *T = t->base_pose;
+    int i, j, k, r;
+    for (i = 0; i < 36; ++i)
+        x6[i] = 0.0;
+    p[0] = t->ext_pose[f][3];
+    p[1] = t->ext_pose[f][7];
+    p[2] = t->ext_pose[f][11];
+    for (i = 0; i < 3; ++i)
+        for (j = 0; j < 3; ++j) {
+            x6[i * 6 + j] = T[j * 4 + i];             /* R^T */
+            x6[(i + 3) * 6 + j + 3] = T[j * 4 + i];   /* R^T */
+        }
+    /* -[p]x R^T: row i is -(p x column-of-R^T) */
+    for (j = 0; j < 3; ++j) {
+        double col[3];
+        for (i = 0; i < 3; ++i)
+            col[i] = T[j * 4 + i]; /* (R^T)[i][j] = R[j][i] */
+        x6[0 * 6 + j + 3] = -(p[1] * col[2] - p[2] * col[1]);
+        x6[1 * 6 + j + 3] = -(p[2] * col[0] - p[0] * col[2]);
+        x6[2 * 6 + j + 3] = -(p[0] * col[1] - p[1] * col[0]);
+    }
+    for (r = 0; r < NT; ++r)
+        for (j = 0; j < NJ; ++j) {
+            double s = t->ext_jac[f][r * NJ + j];
+            for (k = 0; k < NT; ++k)
+                s += x6[rows6[r] * 6 + rows6[k]] * t->base_jac[k * NJ + j];
+            c[r * NJ + j] = s;
+        }
+#else
+    (void)t;
+    (void)f;
+    (void)c;
+#endif
+}
+
+int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, const double *dtheta,
+              const double *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out)
+{
+    const ifpc_terms_t *t;
+    double dt, int_h[NT], iiq[NT], iii[NT], uf[NT], rhs[NT];
+    double dd[NJ];
+    const double *th0, *dth0;
+    int j, r, k, e, ph, switched, status = IFPC_OK;
+    unsigned flags = 0;
+    ifpc_la_info_t info;
+
+    if (!out)
+        return IFPC_BAD_ARG;
+    if (!st || !g || !theta || !dtheta || !ref)
+        return fail(0, out, IFPC_BAD_ARG);
+    if (st->magic != IFPC_MAGIC || !st->ready)
+        return fail(st, out, IFPC_NOT_READY);
+    if (!gains_ok(g) || (ref->phase != IFPC_SINGLE && ref->phase != IFPC_DOUBLE) ||
+        (ref->phase == IFPC_DOUBLE && st->second_foot < 0))
+        return fail(st, out, IFPC_BAD_ARG);
+
+    /* -- inputs ---------------------------------------------------------------- */
+    if (!all_finite(NJ, theta) || !all_finite(NJ, dtheta) || (base_pose && !all_finite(16, base_pose)) || !all_finite(NT, ref->Q) ||
+        !all_finite(NT, ref->iQ) || !all_finite(NT, ref->iiQ) || !all_finite(NJ, ref->posture))
+        return fail(st, out, IFPC_BAD_INPUT);
+    for (e = 0; e < NE; ++e)
+        if (!all_finite(16, ref->ext_pose[e]) || !all_finite(NT, ref->ext_vel[e]) || !all_finite(NT, ref->ext_acc[e]))
+            return fail(st, out, IFPC_BAD_INPUT);
+    if (base_pose && !is_rigid(base_pose))
+        return fail(st, out, IFPC_BAD_INPUT);
+    for (e = 0; e < NE; ++e)
+        if (!is_rigid(ref->ext_pose[e]))
+            return fail(st, out, IFPC_BAD_INPUT);
+    for (j = 0; j < NJ; ++j)
+        if (theta[j] < theta_min[j] - g->limit_tol || theta[j] > theta_max[j] + g->limit_tol)
+            return fail(st, out, IFPC_OUT_OF_LIMITS);
+
+    if (IFPC_TERMS(theta, dtheta, &st->terms) != 0)
+        return fail(st, out, IFPC_NUMERIC);
+    t = &st->terms;
+    dt = st->dt;
+    ph = ref->phase;
+    switched = ph != st->phase;
+    {
+        char *p = (char *)out;
+        size_t i;
+        for (i = 0; i < sizeof *out; ++i)
+            p[i] = 0;
+    }
+    out->rcond_ext = 1.0;
+
+    /* -- eq. 20: PID on the inertial forces ------------------------------------ */
+    for (r = 0; r < NT; ++r)
+        int_h[r] = st->int_h[r] + 0.5 * dt * (st->h_prev[r] + t->momentum[r]);
+    measured_iiq(t, int_h, iiq);
+    for (r = 0; r < NT; ++r) {
+        double e2 = ref->iiQ[r] - iiq[r];
+        iii[r] = st->iii_err[r] + dt * e2;
+        uf[r] = ref->Q[r] + g->kF_v[r] * (ref->iQ[r] - t->momentum[r]) + g->kF_p[r] * e2 + g->kF_i[r] * iii[r];
+    }
+
+    for (j = 0; j < NJ; ++j)
+        dd[j] = 0.0;
+    th0 = g->integrate_measured ? theta : st->theta_ref;
+    dth0 = g->integrate_measured ? dtheta : st->dtheta_ref;
+
+    /* -- joints in no chain: posture PD ---------------------------------------- */
+    for (k = 0; k < st->n_posture; ++k) {
+        j = st->posture[k];
+        dd[j] = posture_acc(g, ref, theta, dtheta, j);
+    }
+
+#if NE > 0
+    /* -- free extremities, eqs. 16-17, by groups of chains sharing joints ------- */
+    {
+        int gi;
+        for (gi = 0; gi < st->n_groups[ph]; ++gi) {
+            int ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT, c;
+            const int *joints = st->group_joints[ph][gi];
+            double *a = st->a, *b = st->b, *x = st->x;
+            for (k = 0; k < ne; ++k) {
+                e = st->group_ext[ph][gi][k];
+                ext_task(st, g, ref, dtheta, e, joints, n, a + k * NT * n, b + k * NT, out->ext_err[e]);
+            }
+            /* null space posture: ddtheta = dd0 + J# (b - J dd0) */
+            for (c = 0; c < n; ++c)
+                dd[joints[c]] = posture_acc(g, ref, theta, dtheta, joints[c]);
+            for (r = 0; r < m; ++r) {
+                double s = 0.0;
+                for (c = 0; c < n; ++c)
+                    s += a[r * n + c] * dd[joints[c]];
+                b[r] -= s;
+            }
+            if (ifpc_la_solve_damped(m, n, a, b, x, g->rcond_ext, st->work, st->iwork, &info))
+                return fail(st, out, IFPC_NUMERIC);
+            if (info.damped)
+                flags |= IFPC_FLAG_EXT_DAMPED;
+            if (info.rcond < out->rcond_ext)
+                out->rcond_ext = info.rcond;
+            for (c = 0; c < n; ++c)
+                dd[joints[c]] += x[c];
+        }
+    }
+#endif
+
+    /* -- eq. 19: the support leg (and, in double support, the second foot's chain) -- */
+    {
+        double *a = st->a, *x = st->x;
+        int ns = st->n_support, nf = ph == IFPC_DOUBLE ? st->n_foot : 0, n = ns + nf, m, c;
+        /* rhs = uF - vC2 - sum over the other joints of D21_i ddtheta_i */
+        for (r = 0; r < NT; ++r) {
+            double s = uf[r] - t->vc2[r];
+            for (j = 0; j < NJ; ++j)
+                s -= t->d21[r * NJ + j] * dd[j];
+            rhs[r] = s;
+        }
+        m = ph == IFPC_DOUBLE ? 2 * NT : NT;
+        for (r = 0; r < NT; ++r) {
+            for (c = 0; c < ns; ++c)
+                a[r * n + c] = t->d21[r * NJ + st->support[c]];
+            for (c = 0; c < nf; ++c)
+                a[r * n + ns + c] = t->d21[r * NJ + st->foot[c]];
+            st->b[r] = rhs[r];
+        }
+#if NE > 0
+        if (ph == IFPC_DOUBLE) {
+            /* closure: C (dtheta_0 + dt ddtheta) = v_corr, rows scaled by m_T to match D21's units */
+            double *cm = st->work; /* NT x NJ, consumed before the solve below reuses work */
+            double foot_s[16], e6[6], vc[6], cd0;
+            const double w = IFPC_MASS;
+            int f = st->second_foot;
+            closure_matrix(t, f, cm);
+            pose_mul(t->base_pose, t->ext_pose[f], foot_s);
+            if (switched)
+                for (k = 0; k < 16; ++k)
+                    st->foot_contact[k] = foot_s[k];
+            /* drift correction: twist towards the contact pose, S axes, then rotated to B axes */
+            pose_error(switched ? foot_s : st->foot_contact, foot_s, e6);
+            for (k = 0; k < 6; ++k)
+                vc[k] = 0.0;
+            for (r = 0; r < NT; ++r)
+                vc[rows6[r]] = g->kC_p[r] * e6[rows6[r]];
+            for (k = 0; k < 3; ++k) {
+                int i;
+                e6[k] = e6[k + 3] = 0.0;
+                for (i = 0; i < 3; ++i) {
+                    e6[k] += t->base_pose[i * 4 + k] * vc[i];
+                    e6[k + 3] += t->base_pose[i * 4 + k] * vc[i + 3];
+                }
+            }
+            for (r = 0; r < NT; ++r) {
+                cd0 = 0.0;
+                for (c = 0; c < ns; ++c) {
+                    a[(NT + r) * n + c] = w * cm[r * NJ + st->support[c]];
+                    cd0 += cm[r * NJ + st->support[c]] * dth0[st->support[c]];
+                }
+                for (c = 0; c < nf; ++c) {
+                    a[(NT + r) * n + ns + c] = w * cm[r * NJ + st->foot[c]];
+                    cd0 += cm[r * NJ + st->foot[c]] * dth0[st->foot[c]];
+                }
+                st->b[NT + r] = w * (e6[rows6[r]] - cd0) / dt;
+            }
+        }
+#endif
+        if (ifpc_la_solve_damped(m, n, a, st->b, x, g->rcond_support, st->work, st->iwork, &info))
+            return fail(st, out, IFPC_NUMERIC);
+        out->rcond_support = info.rcond;
+        if (info.damped) {
+            flags |= IFPC_FLAG_SUPPORT_DAMPED;
+            status = IFPC_DAMPED;
+        }
+        for (c = 0; c < ns; ++c)
+            dd[st->support[c]] = x[c];
+        for (c = 0; c < nf; ++c)
+            dd[st->foot[c]] = x[ns + c];
+    }
+
+    /* -- integration, torques, wrenches ---------------------------------------- */
+    for (j = 0; j < NJ; ++j) {
+        double s = t->bias[j] + t->gravity[j];
+        for (k = 0; k < NJ; ++k)
+            s += t->mass_matrix[j * NJ + k] * dd[k];
+        out->tau[j] = s;
+        out->ddtheta_ref[j] = dd[j];
+        out->dtheta_ref[j] = dth0[j] + dt * dd[j];
+        out->theta_ref[j] = th0[j] + dt * out->dtheta_ref[j];
+        if (out->theta_ref[j] < theta_min[j] || out->theta_ref[j] > theta_max[j])
+            flags |= IFPC_FLAG_REF_LIMIT;
+    }
+    for (r = 0; r < NT; ++r) {
+        double s = t->vc2[r] + t->g2[r];
+        for (j = 0; j < NJ; ++j)
+            s += t->d21[r * NJ + j] * dd[j];
+        out->uF[r] = uf[r];
+        out->wrench[r] = uf[r] + t->g2[r];
+        out->wrench_pred[r] = s;
+        out->iQ[r] = t->momentum[r];
+        out->iiQ[r] = iiq[r];
+        out->iiiQ_err[r] = iii[r];
+    }
+    if (ph == IFPC_DOUBLE) {
+        closure_matrix(t, st->second_foot, st->a);
+        ifpc_la_gemv(NT, NJ, st->a, out->dtheta_ref, out->closure_vel);
+    }
+    if (base_pose) {
+        double e6[6];
+        pose_error(base_pose, t->base_pose, e6);
+        for (r = 0; r < NT; ++r)
+            out->base_err[r] = e6[rows6[r]];
+    }
+    if (switched)
+        flags |= IFPC_FLAG_PHASE_SWITCH;
+    if (!all_finite(NJ, out->ddtheta_ref) || !all_finite(NJ, out->theta_ref) || !all_finite(NJ, out->dtheta_ref) ||
+        !all_finite(NJ, out->tau) || !all_finite(NT, out->wrench_pred))
+        return fail(st, out, IFPC_NUMERIC);
+
+    /* -- commit the memory ------------------------------------------------------ */
+    for (j = 0; j < NJ; ++j) {
+        st->theta_meas[j] = theta[j];
+        st->theta_ref[j] = out->theta_ref[j];
+        st->dtheta_ref[j] = out->dtheta_ref[j];
+        st->ddtheta_ref[j] = out->ddtheta_ref[j];
+        st->tau[j] = out->tau[j];
+    }
+    for (r = 0; r < NT; ++r) {
+        st->h_prev[r] = t->momentum[r];
+        st->int_h[r] = int_h[r];
+        st->iii_err[r] = iii[r];
+    }
+    st->phase = ph;
+    st->ticks++;
+    out->flags = flags;
+    out->status = status;
+    return status;
+}
+
+/* -- introspection ------------------------------------------------------------- */
+
+int ifpc_joint_set(const ifpc_state_t *st, int which, int *idx)
+{
+    const int *src;
+    int n, j;
+    if (!st || !idx || st->magic != IFPC_MAGIC)
+        return -1;
+    switch (which) {
+    case 0: src = st->support; n = st->n_support; break;
+    case 1: src = st->foot; n = st->n_foot; break;
+    case 2: src = st->posture; n = st->n_posture; break;
+    default: return -1;
+    }
+    for (j = 0; j < n; ++j)
+        idx[j] = src[j];
+    return n;
+}
+
+const char *ifpc_status_str(int status)
+{
+    switch (status) {
+    case IFPC_OK: return "ok";
+    case IFPC_DAMPED: return "D21_RF ill-conditioned: damped support solution";
+    case IFPC_BAD_INPUT: return "NaN/Inf or invalid pose in the inputs: references unchanged";
+    case IFPC_OUT_OF_LIMITS: return "measured theta outside the joint limits: references unchanged";
+    case IFPC_BAD_ARG: return "invalid argument (NULL, dt, phase, gains)";
+    case IFPC_NOT_READY: return "controller not initialised (ifpc_init, ifpc_reset)";
+    case IFPC_NUMERIC: return "numerical failure: references unchanged";
+    case IFPC_BAD_MODEL: return "generated model unsuitable for the controller";
+    default: return "unknown status";
+    }
+}
+
+size_t ifpc_sizeof(int which)
+{
+    switch (which) {
+    case 0: return sizeof(ifpc_state_t);
+    case 1: return sizeof(ifpc_gains_t);
+    case 2: return sizeof(ifpc_ref_t);
+    case 3: return sizeof(ifpc_out_t);
+    default: return 0;
+    }
+}
+
+/* One row of a layout table. */
+typedef struct {
+    const char *name;
+    size_t offset, size;
+} field_t;
+
+#define IFPC_FIELD(T, f) { #f, offsetof(T, f), sizeof(((T *)0)->f) }
+
+static const field_t gains_fields[] = {
+    IFPC_FIELD(ifpc_gains_t, kF_v), IFPC_FIELD(ifpc_gains_t, kF_p), IFPC_FIELD(ifpc_gains_t, kF_i),
+    IFPC_FIELD(ifpc_gains_t, kP_v), IFPC_FIELD(ifpc_gains_t, kP_p), IFPC_FIELD(ifpc_gains_t, kJ_v),
+    IFPC_FIELD(ifpc_gains_t, kJ_p), IFPC_FIELD(ifpc_gains_t, kC_p), IFPC_FIELD(ifpc_gains_t, rcond_support),
+    IFPC_FIELD(ifpc_gains_t, rcond_ext), IFPC_FIELD(ifpc_gains_t, limit_tol), IFPC_FIELD(ifpc_gains_t, integrate_measured),
+};
+static const field_t ref_fields[] = {
+    IFPC_FIELD(ifpc_ref_t, phase), IFPC_FIELD(ifpc_ref_t, Q), IFPC_FIELD(ifpc_ref_t, iQ), IFPC_FIELD(ifpc_ref_t, iiQ),
+    IFPC_FIELD(ifpc_ref_t, ext_pose), IFPC_FIELD(ifpc_ref_t, ext_vel), IFPC_FIELD(ifpc_ref_t, ext_acc),
+    IFPC_FIELD(ifpc_ref_t, posture),
+};
+static const field_t out_fields[] = {
+    IFPC_FIELD(ifpc_out_t, status), IFPC_FIELD(ifpc_out_t, flags), IFPC_FIELD(ifpc_out_t, rcond_support),
+    IFPC_FIELD(ifpc_out_t, rcond_ext), IFPC_FIELD(ifpc_out_t, theta_ref), IFPC_FIELD(ifpc_out_t, dtheta_ref),
+    IFPC_FIELD(ifpc_out_t, ddtheta_ref), IFPC_FIELD(ifpc_out_t, tau), IFPC_FIELD(ifpc_out_t, uF),
+    IFPC_FIELD(ifpc_out_t, wrench), IFPC_FIELD(ifpc_out_t, wrench_pred), IFPC_FIELD(ifpc_out_t, iQ),
+    IFPC_FIELD(ifpc_out_t, iiQ), IFPC_FIELD(ifpc_out_t, iiiQ_err), IFPC_FIELD(ifpc_out_t, ext_err),
+    IFPC_FIELD(ifpc_out_t, closure_vel), IFPC_FIELD(ifpc_out_t, base_err),
+};
+
+int ifpc_layout(int which, int i, const char **name, size_t *offset, size_t *size)
+{
+    const field_t *f;
+    int n;
+    switch (which) {
+    case 1: f = gains_fields; n = (int)(sizeof gains_fields / sizeof *f); break;
+    case 2: f = ref_fields; n = (int)(sizeof ref_fields / sizeof *f); break;
+    case 3: f = out_fields; n = (int)(sizeof out_fields / sizeof *f); break;
+    default: return 1;
+    }
+    if (i < 0 || i >= n)
+        return 1;
+    if (name)
+        *name = f[i].name;
+    if (offset)
+        *offset = f[i].offset;
+    if (size)
+        *size = f[i].size;
+    return 0;
+}
+
+int ifpc_dim(int which)
+{
+    switch (which) {
+    case 0: return NJ;
+    case 1: return NT;
+    case 2: return NE;
+    case 3: return IFPC_PLANAR;
+    default: return -1;
+    }
+}

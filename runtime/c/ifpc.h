@@ -1,0 +1,232 @@
+/*
+ * ifpc: the Inertial Forces Posture Controller (Nunez et al. 2006), one control tick in C99.
+ *
+ * One runtime source builds against any folder written by `ifpc derive`: compile with
+ *     -DIFPC_PREFIX=talos_rf -DIFPC_PREFIX_UC=TALOS_RF -I generated/talos_rf/include
+ * (optionally -DIFPC_ROBOT_HEADER='"talos_rf.h"'; the default is "<prefix>.h"), and link the
+ * folder's src/<prefix>_terms.c. Every array below is sized by the generated header's macros.
+ *
+ * Per tick (ifpc_tick), from the measured theta, dtheta, the references and the memory:
+ *   - free extremities (hands, swing foot): task-space PD, eqs. 16-17, orientation error
+ *     log(R_ref R^T); chains sharing joints are stacked and solved together over the union
+ *     of their joints by (damped) minimum-norm inverse, with a joint posture PD in the
+ *     null space;
+ *   - joints in no chain and not on the support leg: joint-space PD to the posture;
+ *   - support leg S -> B: eq. 19 with the PID of eq. 20 on the inertial forces
+ *     (uF = Q_ref + kF_v (iQ_ref - iQ) + kF_p (iiQ_ref - iiQ) + kF_i int (iiQ_ref - iiQ) dt);
+ *   - double support (section 3.3): the support leg and the second foot's chain together,
+ *     from eq. 19 and the closed-chain constraint "second foot's twist in S = 0" at velocity
+ *     level for the new dtheta_ref;
+ *   - integration (semi-implicit Euler): dtheta_ref = dtheta_0 + dt ddtheta_ref,
+ *     theta_ref = theta_0 + dt dtheta_ref, where (theta_0, dtheta_0) are the previous
+ *     references (default, as in the paper) or the measured state;
+ *   - torque mode, eq. 13: tau = D11 ddtheta_ref + vC1 + g1.
+ *
+ * Frames and units: S is the support-foot frame (inertial, origin RF, z up); 6D rows are
+ * (x y z rx ry rz), planar rows (x z pitch); matrices are row-major; SI units, rad.
+ * The library never allocates, has no mutable globals and bounds its stack: the caller
+ * owns every struct (ifpc_state_t holds the memory and all scratch space).
+ */
+#ifndef IFPC_H
+#define IFPC_H
+
+#include <stddef.h>
+
+#ifndef IFPC_PREFIX
+#error "compile the IFPC runtime with -DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX> of a generated folder"
+#endif
+#ifndef IFPC_PREFIX_UC
+#error "compile the IFPC runtime with -DIFPC_PREFIX_UC=<PREFIX> (the upper-case prefix of the generated macros)"
+#endif
+
+/* Token pasting helpers. */
+#define IFPC_CAT_(a, b) a##b
+#define IFPC_CAT(a, b) IFPC_CAT_(a, b)
+#define IFPC_STR_(x) #x
+#define IFPC_STR(x) IFPC_STR_(x)
+
+#ifndef IFPC_ROBOT_HEADER
+/* The generated header, "<prefix>.h" unless given. */
+#define IFPC_ROBOT_HEADER IFPC_STR(IFPC_PREFIX.h)
+#endif
+#include IFPC_ROBOT_HEADER
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* A macro of the generated header: IFPC_M(_NJ) is <PREFIX>_NJ. */
+#define IFPC_M(x) IFPC_CAT(IFPC_PREFIX_UC, x)
+/* Number of joints. */
+#define IFPC_NJ IFPC_M(_NJ)
+/* Rows of a wrench or twist: 6 (x y z rx ry rz) or 3 in the plane (x z pitch). */
+#define IFPC_NT IFPC_M(_NT)
+/* Number of extremities of the generated model (hands, feet other than the support). */
+#define IFPC_NE IFPC_M(_NE)
+/* 1 for a sagittal model. */
+#define IFPC_PLANAR IFPC_M(_PLANAR)
+/* Total mass, kg. */
+#define IFPC_MASS IFPC_M(_MASS)
+#if IFPC_NE > 0
+/* Extremity count used for array sizes (at least 1, so that no array is empty). */
+#define IFPC_NE1 IFPC_NE
+#else
+#define IFPC_NE1 1
+#endif
+/* Rows of the largest stacked linear system: all extremities, or 2 NT in double support. */
+#define IFPC_ROWS_MAX (IFPC_NT * (IFPC_NE1 > 2 ? IFPC_NE1 : 2))
+/* Larger of IFPC_ROWS_MAX and IFPC_NJ. */
+#define IFPC_DIM_MAX (IFPC_ROWS_MAX > IFPC_NJ ? IFPC_ROWS_MAX : IFPC_NJ)
+/* The generated model-terms struct and hot-path function. */
+typedef IFPC_CAT(IFPC_PREFIX, _terms_t) ifpc_terms_t;
+/* `<prefix>_terms(theta, dtheta, &terms)`: every model term of one tick. */
+#define IFPC_TERMS IFPC_CAT(IFPC_PREFIX, _terms)
+
+/* Status of ifpc_init, ifpc_reset and ifpc_tick: >= 0 references were updated, < 0 they were left unchanged. */
+typedef enum {
+    IFPC_OK = 0,             /* references updated, D21 ddtheta + vC2 = uF holds */
+    IFPC_DAMPED = 1,         /* D21_RF (or the double-support system) ill-conditioned: damped solution, uF only approximated */
+    IFPC_BAD_INPUT = -1,     /* NaN or Inf in theta, dtheta, base pose or references, or a reference pose that is not a rigid transform */
+    IFPC_OUT_OF_LIMITS = -2, /* measured theta outside [THETA_MIN - limit_tol, THETA_MAX + limit_tol] */
+    IFPC_BAD_ARG = -3,       /* NULL pointer, dt <= 0, invalid phase or gains, double support without a second foot */
+    IFPC_NOT_READY = -4,     /* ifpc_init / ifpc_reset not called successfully */
+    IFPC_NUMERIC = -5,       /* a solve failed or produced NaN/Inf despite finite inputs */
+    IFPC_BAD_MODEL = -6      /* the generated model does not fit the controller (see ifpc_init) */
+} ifpc_status_t;
+
+/* Bits of ifpc_out_t.flags (informational, any status >= 0). */
+#define IFPC_FLAG_SUPPORT_DAMPED 1u /* the support-leg solve was damped (status IFPC_DAMPED) */
+#define IFPC_FLAG_EXT_DAMPED 2u     /* an extremity Jacobian was ill-conditioned: its task is tracked approximately */
+#define IFPC_FLAG_REF_LIMIT 4u      /* the new theta_ref lies outside the joint limits (not clamped) */
+#define IFPC_FLAG_PHASE_SWITCH 8u   /* the support phase changed on this tick */
+
+/* Support phase, ifpc_ref_t.phase. */
+typedef enum {
+    IFPC_SINGLE = 0, /* standing on the support foot S only */
+    IFPC_DOUBLE = 1  /* the second foot (ifpc_init's second_foot) is also on the ground */
+} ifpc_phase_t;
+
+/* Gains and options, diagonal gain matrices stored as vectors; fill with ifpc_gains_default, then adjust. */
+typedef struct {
+    double kF_v[IFPC_NT];                /* eq. 20 gain on iQ_ref - iQ (momentum error), 1/s */
+    double kF_p[IFPC_NT];                /* eq. 20 gain on iiQ_ref - iiQ (eq. 5 error), 1/s^2 */
+    double kF_i[IFPC_NT];                /* eq. 20 gain on the integral of iiQ_ref - iiQ, 1/s^3 */
+    double kP_v[IFPC_NE1][IFPC_NT];      /* eq. 17 velocity gain per extremity and row, 1/s */
+    double kP_p[IFPC_NE1][IFPC_NT];      /* eq. 17 position gain per extremity and row, 1/s^2 */
+    double kJ_v[IFPC_NJ];                /* joint posture velocity gain (posture joints and null space), 1/s */
+    double kJ_p[IFPC_NJ];                /* joint posture position gain, 1/s^2 */
+    double kC_p[IFPC_NT];                /* double support: drift correction of the second foot pose (S rows), 1/s; 0 = pure velocity constraint */
+    double rcond_support;                /* below this rcond estimate of D21_RF the support solve is damped */
+    double rcond_ext;                    /* below this rcond estimate of an extremity Jacobian its solve is damped */
+    double limit_tol;                    /* tolerance on the measured joint limits, rad or m */
+    int integrate_measured;              /* 0: integrate from the previous references (paper); 1: from the measured state */
+} ifpc_gains_t;
+
+/* References of one tick (motion generator output). Poses and twists of extremities are relative to B, in B axes. */
+typedef struct {
+    int phase;                           /* ifpc_phase_t */
+    double Q[IFPC_NT];                   /* desired inertial wrench about RF, eq. 3 (= dh_S/dt), S axes, N and N m */
+    double iQ[IFPC_NT];                  /* desired momentum about RF h_S, eq. 4, N s and N m s */
+    double iiQ[IFPC_NT];                 /* eq. 5: linear rows m_T r_G (kg m), angular rows the integral of the angular rows of h_S since reset (N m s^2) */
+    double ext_pose[IFPC_NE1][16];       /* pose of each extremity in B, 4 x 4 homogeneous, row-major */
+    double ext_vel[IFPC_NE1][IFPC_NT];   /* twist of each extremity relative to B: (origin velocity ; angular velocity), B axes */
+    double ext_acc[IFPC_NE1][IFPC_NT];   /* its derivative (acceleration of the origin ; angular acceleration), B axes */
+    double posture[IFPC_NJ];             /* joint posture reference (posture joints and null-space target), rad or m */
+} ifpc_ref_t;
+
+/* Outputs of one tick. On an error status the references hold the last valid ones. */
+typedef struct {
+    int status;                          /* ifpc_status_t, also the return value of ifpc_tick */
+    unsigned flags;                      /* IFPC_FLAG_* bits */
+    double rcond_support;                /* rcond estimate of the support solve (D21_RF, or the double-support system) */
+    double rcond_ext;                    /* smallest rcond estimate over the extremity groups (1 if none) */
+    double theta_ref[IFPC_NJ];           /* joint angle references for the next period (angle mode), rad or m */
+    double dtheta_ref[IFPC_NJ];          /* joint velocity references for the next period */
+    double ddtheta_ref[IFPC_NJ];         /* joint accelerations of this tick (eqs. 16, 19) */
+    double tau[IFPC_NJ];                 /* torque mode, eq. 13: D11 ddtheta_ref + vC1 + g1, N m or N (single-support model) */
+    double uF[IFPC_NT];                  /* commanded inertial wrench, eq. 20 */
+    double wrench[IFPC_NT];              /* desired ground wrench about RF, Q_RF = uF + g2, S axes */
+    double wrench_pred[IFPC_NT];         /* ground wrench the rigid model predicts for ddtheta_ref: D21 ddtheta_ref + vC2 + g2 */
+    double iQ[IFPC_NT];                  /* measured h_S (eq. 4) */
+    double iiQ[IFPC_NT];                 /* measured eq. 5 term (m_T r_G ; integral of the angular momentum since reset) */
+    double iiiQ_err[IFPC_NT];            /* integral of iiQ_ref - iiQ since reset (the third PID term) */
+    double ext_err[IFPC_NE1][IFPC_NT];   /* pose error of each extremity (position ; log(R_ref R^T)), B axes */
+    double closure_vel[IFPC_NT];         /* double support: twist of the second foot relative to S for dtheta_ref, in B axes (0 when the constraint holds); 0 in single support */
+    double base_err[IFPC_NT];            /* measured base pose minus the kinematic one (position ; log(R_meas R_kin^T)), S axes; 0 without base pose */
+} ifpc_out_t;
+
+/* Controller memory and scratch space: opaque, caller-owned, no pointers inside (copy it to snapshot the controller). */
+typedef struct {
+    unsigned magic;                      /* set by ifpc_init */
+    int ready;                           /* 1 after a successful ifpc_reset */
+    double dt;                           /* control period, s */
+    int second_foot;                     /* extremity index of the second foot, or -1 */
+    int phase;                           /* phase of the last successful tick */
+    long ticks;                          /* successful ticks since reset */
+    /* tables, from ifpc_init */
+    int n_support;                       /* joints of the support chain S -> B */
+    int support[IFPC_NJ];
+    int n_foot;                          /* joints of the second foot's chain */
+    int foot[IFPC_NJ];
+    int n_posture;                       /* joints in no chain */
+    int posture[IFPC_NJ];
+    int n_groups[2];                     /* per phase: groups of extremities sharing joints */
+    int group_ne[2][IFPC_NE1];
+    int group_ext[2][IFPC_NE1][IFPC_NE1];
+    int group_nj[2][IFPC_NE1];
+    int group_joints[2][IFPC_NE1][IFPC_NJ];
+    /* memory */
+    double theta_meas[IFPC_NJ];          /* theta of the last evaluation of the model */
+    double theta_ref[IFPC_NJ];
+    double dtheta_ref[IFPC_NJ];
+    double ddtheta_ref[IFPC_NJ];
+    double tau[IFPC_NJ];
+    double h_prev[IFPC_NT];              /* measured h_S at the last tick (trapezoidal integral) */
+    double int_h[IFPC_NT];               /* integral of the measured h_S since reset */
+    double iii_err[IFPC_NT];             /* integral of iiQ_ref - iiQ since reset */
+    double foot_contact[16];             /* pose in S of the second foot when double support began */
+    /* scratch */
+    ifpc_terms_t terms;                  /* model terms of the last evaluation */
+    double a[IFPC_ROWS_MAX * IFPC_NJ];
+    double b[IFPC_DIM_MAX];
+    double x[IFPC_DIM_MAX];
+    double work[2 * IFPC_DIM_MAX * IFPC_DIM_MAX + 4 * IFPC_DIM_MAX];
+    int iwork[IFPC_DIM_MAX];
+} ifpc_state_t;
+
+/* Fills g with the default gains: critically damped PDs at 10 rad/s, a triple pole at 5 rad/s for the force PID, rcond thresholds 1e-3 / 2e-3. */
+void ifpc_gains_default(ifpc_gains_t *g);
+
+/* Prepares st for period dt (s) and the given second foot (extremity index, or -1 for none): derives the support chain from base_jac, the extremity groups and the posture joints; returns IFPC_OK, IFPC_BAD_ARG or IFPC_BAD_MODEL. */
+int ifpc_init(ifpc_state_t *st, double dt, int second_foot);
+
+/* Restarts the memory at the state theta[NJ], dtheta[NJ] (NULL: zero): references = state, integrals = 0, phase single; returns IFPC_OK or an error status. */
+int ifpc_reset(ifpc_state_t *st, const double *theta, const double *dtheta);
+
+/* References that hold the last evaluated state: extremities at their current pose, zero momentum, iiQ = measured, posture = measured theta. */
+void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref);
+
+/* One control tick from the measured theta[NJ], dtheta[NJ] and optional measured base pose base_pose[16] (B in S, NULL if none); fills out and returns out->status. */
+int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, const double *dtheta,
+              const double *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out);
+
+/* Joint index sets from ifpc_init: which 0 the support chain S -> B, 1 the second foot's chain, 2 the posture joints (in no chain); writes idx[NJ], returns the count (-1 for a bad argument). */
+int ifpc_joint_set(const ifpc_state_t *st, int which, int *idx);
+
+/* A short English description of a status code. */
+const char *ifpc_status_str(int status);
+
+/* sizeof of a public struct: 0 ifpc_state_t, 1 ifpc_gains_t, 2 ifpc_ref_t, 3 ifpc_out_t; 0 for others. */
+size_t ifpc_sizeof(int which);
+
+/* Field i of public struct `which` (1 gains, 2 ref, 3 out): its name, byte offset and size; returns 0, or 1 past the last field. */
+int ifpc_layout(int which, int i, const char **name, size_t *offset, size_t *size);
+
+/* Model dimensions compiled in: 0 NJ, 1 NT, 2 NE, 3 PLANAR; -1 for others. */
+int ifpc_dim(int which);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* IFPC_H */

@@ -1,0 +1,82 @@
+/*
+ * ifpc_linalg: small dense linear algebra for the IFPC runtime (C99, double).
+ *
+ * Model-independent: every size is an argument and every scratch buffer is the caller's.
+ * Matrices are dense and row-major: element (r, c) of an R x C matrix is a[r * C + c].
+ * No allocation, no global state, no recursion; every loop is bounded by the sizes
+ * or by a fixed iteration count.
+ */
+#ifndef IFPC_LINALG_H
+#define IFPC_LINALG_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Iterations of the Hager-Higham 1-norm estimator (it usually stops after 2 or 3). */
+#define IFPC_LA_NORMEST_ITERS 5
+
+/* Scratch doubles needed by ifpc_la_solve_damped for an m x n matrix (p = max(m, n)). */
+#define IFPC_LA_SOLVE_WORK(m, n) (2 * ((m) > (n) ? (m) : (n)) * ((m) > (n) ? (m) : (n)) + 4 * ((m) > (n) ? (m) : (n)))
+
+/* Scratch ints needed by ifpc_la_solve_damped for an m x n matrix. */
+#define IFPC_LA_SOLVE_IWORK(m, n) ((m) > (n) ? (m) : (n))
+
+/* Result of ifpc_la_solve_damped. */
+typedef struct {
+    double rcond;   /* estimated reciprocal condition number of A (1-norm based), 0 when singular */
+    double lambda;  /* damping used (0: exact solve) */
+    int damped;     /* 1 when the damped least-squares branch was taken */
+} ifpc_la_info_t;
+
+/* LU factorisation with partial pivoting of the n x n matrix a, in place; piv[n] receives the row swaps; returns 0, or 1 if a pivot is exactly zero. */
+int ifpc_la_lu(int n, double *a, int *piv);
+
+/* Solves A x = b (trans = 0) or A^T x = b (trans = 1) in place in b[n] with the factors of ifpc_la_lu. */
+void ifpc_la_lu_solve(int n, const double *lu, const int *piv, double *b, int trans);
+
+/* Cholesky factorisation A = L L^T of the symmetric n x n matrix a (lower triangle read), L written in place; returns 0, or 1 if A is not positive definite. */
+int ifpc_la_chol(int n, double *a);
+
+/* Solves L L^T x = b in place in b[n] with the factor of ifpc_la_chol. */
+void ifpc_la_chol_solve(int n, const double *l, double *b);
+
+/* 1-norm (largest absolute column sum) of the m x n matrix a. */
+double ifpc_la_norm1(int m, int n, const double *a);
+
+/* Estimate of ||A^-1||_1 from the LU factors of the n x n matrix A (Hager-Higham, bounded iterations); w[2 n] scratch. */
+double ifpc_la_lu_inv_norm1(int n, const double *lu, const int *piv, double *w);
+
+/* Estimate of ||A^-1||_1 from the Cholesky factor of the symmetric n x n matrix A; w[2 n] scratch. */
+double ifpc_la_chol_inv_norm1(int n, const double *l, double *w);
+
+/*
+ * Solves A x = b for the m x n matrix a, exactly when A is well conditioned and by damped
+ * least squares when it is not:
+ *   rc = estimated rcond of A: 1 / (||A||_1 ||A^-1||_1) if m == n, sqrt of that of A A^T
+ *        (m < n) or A^T A (m > n) otherwise;
+ *   rc >= rcond_min: x = A^-1 b (LU), A^T (A A^T)^-1 b (minimum norm) or (A^T A)^-1 A^T b
+ *        (least squares);
+ *   rc <  rcond_min: x = A^T (A A^T + lambda^2 I)^-1 b (or its m > n dual) with
+ *        lambda = rcond_min s sqrt(1 - (rc / rcond_min)^2), s = ||A||_1 (square) or
+ *        sqrt(||A A^T||_1), so lambda rises continuously from 0 at the threshold.
+ * a[m n], b[m], x[n]; w[IFPC_LA_SOLVE_WORK(m, n)], iw[IFPC_LA_SOLVE_IWORK(m, n)] scratch; a and b are not modified.
+ * Returns 0, or 1 if even the damped system failed (x is then zero).
+ */
+int ifpc_la_solve_damped(int m, int n, const double *a, const double *b, double *x, double rcond_min,
+                         double *w, int *iw, ifpc_la_info_t *info);
+
+/* y[m] = A x for the m x n matrix a and x[n]. */
+void ifpc_la_gemv(int m, int n, const double *a, const double *x, double *y);
+
+/* Rotation logarithm: w[3] such that R = exp([w]x) for the 3 x 3 rotation r (row-major), |w| <= pi; robust near 0 and pi. */
+void ifpc_la_so3_log(const double *r, double *w);
+
+/* 1 if every one of the n values is finite (no NaN, no Inf), else 0. */
+int ifpc_la_all_finite(int n, const double *x);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* IFPC_LINALG_H */

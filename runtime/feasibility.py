@@ -1,0 +1,169 @@
+"""Is a reference motion physically possible? The contact conditions of paper section 2.2.
+
+For the desired ground wrench Q_RF_ref = (f ; tau) about RF (eq. 2) at every sampled time:
+
+* ZMP in the support polygon (eq. 6-8): margin = signed distance (m) from the desired ZMP to
+  the polygon's boundary, positive inside. Single support: the right sole rectangle. Double
+  support: the convex hull of both soles (the left sole placed by the scenario, from the
+  model's left_foot pose composed with base_pose). A planar model checks x only, against
+  [x_back, x_front].
+* unilateral contact (eq. 9): margin = f_z (N), must be >= 0.
+* friction (eq. 10, Coulomb): margin = mu f_z - |f_t| (N), f_t = (f_x, f_y) (f_x planar).
+
+In double support these are conditions on the total wrench: necessary for some split of it
+between the feet, not a split itself.
+
+    report = check_motion(scenario("paper"), mu=1.0)
+    report.feasible, report.worst()
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .motion import PLANAR_ROWS, Scenario, zmp_from_wrench
+
+TOL = 1e-9
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull of 2D points (N, 2) (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def polygon_margin(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Signed distance of points p (N, 2) to the boundary of a CCW convex polygon (K, 2): + inside."""
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    e = b - a                                     # (K, 2)
+    length = np.linalg.norm(e, axis=1)
+    n_in = np.stack([-e[:, 1], e[:, 0]], axis=1) / length[:, None]  # inward normals (CCW)
+    d = p[:, None, :] - a[None, :, :]             # (N, K, 2)
+    signed = np.einsum("nkc,kc->nk", d, n_in)     # distance to each edge line, + inside
+    inside = np.all(signed >= 0.0, axis=1)
+    # distance to each segment, for points outside
+    s = np.clip(np.einsum("nkc,kc->nk", d, e) / length**2, 0.0, 1.0)
+    seg = np.linalg.norm(d - s[:, :, None] * e[None, :, :], axis=2).min(axis=1)
+    return np.where(inside, signed.min(axis=1), -seg)
+
+
+def support_polygon(sc: Scenario, phase: str) -> np.ndarray:
+    """The support polygon in S (K, 2), CCW: the right sole, or the hull of both soles."""
+    right = sc.sole.corners()
+    if phase == "single":
+        return right
+    if phase != "double" or sc.second_sole is None:
+        raise ValueError(f"{sc.name}: no support polygon for phase '{phase}'")
+    pose, rect = sc.second_sole
+    c = rect.corners()
+    left = (pose[:2, :2] @ c.T).T + pose[:2, 3]
+    return convex_hull(np.vstack([right, left]))
+
+
+@dataclass(frozen=True)
+class Report:
+    """Margins over time (each (N,)); feasible when every margin is >= -TOL."""
+
+    name: str
+    mu: float
+    t: np.ndarray
+    phase: np.ndarray          # str per sample
+    zmp: np.ndarray            # (N, 2) desired ZMP (x, y) in S, m
+    zmp_margin: np.ndarray     # m, signed distance to the support polygon edge, + inside
+    fz: np.ndarray             # N, = the f_z margin (eq. 9)
+    friction_margin: np.ndarray  # N, mu f_z - |f_t| (eq. 10)
+
+    MARGINS = ("zmp_margin", "fz", "friction_margin")
+    UNITS = {"zmp_margin": "m", "fz": "N", "friction_margin": "N"}
+
+    def worst(self, phase: str | None = None) -> dict[str, tuple[float, float]]:
+        """Per margin: (smallest value, time where it occurs), over all samples or one phase's."""
+        sel = np.ones(self.t.size, bool) if phase is None else self.phase == phase
+        out = {}
+        for k in self.MARGINS:
+            v = getattr(self, k)[sel]
+            i = int(np.nanargmin(v))
+            out[k] = (float(v[i]), float(self.t[sel][i]))
+        return out
+
+    def violations(self) -> list[str]:
+        return [k for k in self.MARGINS if not np.all(getattr(self, k) >= -TOL)]
+
+    @property
+    def feasible(self) -> bool:
+        return not self.violations()
+
+    def peak_zmp(self, window: tuple[float, float] | None = None) -> tuple[float, float]:
+        """(largest |ZMP - RF| (m), time), over all samples or those in window = (t0, t1)."""
+        r = np.linalg.norm(self.zmp, axis=1)
+        if window is not None:
+            r = np.where((self.t >= window[0]) & (self.t <= window[1]), r, -np.inf)
+        i = int(np.nanargmax(r))
+        return float(r[i]), float(self.t[i])
+
+
+def check_wrenches(name: str, t, Q6, phases, polygons: dict[str, np.ndarray], mu: float = 1.0,
+                   planar: bool = False) -> Report:
+    """Check ground wrenches about RF Q6 (N, 6; planar models fill rows x, z, pitch) sampled at t,
+    with the phase of each sample and the support polygon of each phase."""
+    if not mu > 0:
+        raise ValueError(f"mu must be positive, got {mu}")
+    t = np.asarray(t, dtype=float)
+    Q6 = np.asarray(Q6, dtype=float)
+    phases = np.asarray(phases)
+    fz = Q6[:, 2]
+    zmp = zmp_from_wrench(Q6)
+    if planar:
+        zmp[:, 1] = 0.0
+        ft = np.abs(Q6[:, 0])
+    else:
+        ft = np.hypot(Q6[:, 0], Q6[:, 1])
+    margin = np.empty(t.size)
+    for ph in np.unique(phases):
+        sel = phases == ph
+        poly = polygons[str(ph)]
+        if planar:
+            lo, hi = poly[:, 0].min(), poly[:, 0].max()
+            x = zmp[sel, 0]
+            margin[sel] = np.minimum(x - lo, hi - x)
+        else:
+            margin[sel] = polygon_margin(poly, zmp[sel])
+    # a ZMP does not exist without contact force: no margin there
+    margin = np.where(fz > 0, margin, -np.inf)
+    return Report(name, mu, t, phases, zmp, margin, fz, mu * fz - ft)
+
+
+def check_motion(sc: Scenario, mu: float = 1.0, dt: float | None = None) -> Report:
+    """Sample a scenario every dt (default its own) over [0, duration] and check it."""
+    t = sc.times(dt)
+    w = sc.wrenches(t)["Q_RF"]
+    phases = np.array([sc.phase(x) for x in t])
+    polygons = {ph: support_polygon(sc, ph) for ph in set(phases.tolist())}
+    return check_wrenches(sc.name, t, w, phases, polygons, mu=mu, planar=sc.planar)
+
+
+def planar_to_6d(Q3: np.ndarray) -> np.ndarray:
+    """Rows (x, z, pitch) (..., 3) placed in 6D (..., 6), zero elsewhere."""
+    Q3 = np.asarray(Q3, dtype=float)
+    out = np.zeros(Q3.shape[:-1] + (6,))
+    out[..., list(PLANAR_ROWS)] = Q3
+    return out

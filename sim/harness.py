@@ -1,0 +1,327 @@
+"""The simulation loop: every control period the controller reads the measured state and writes theta_ref.
+
+    world = build_world(config, model.joint_names)          # ifpc.sim.world
+    h = Harness(world, control_dt=0.005, frames={"hand": "hand"})
+    h.reset(theta0)                                         # the only write of the state, before the run
+    log = h.run(policy, duration=18.0)                      # policy(t, sample) -> Command
+
+Angle mode as on HRP-2: the policy gives joint angle references (and optionally
+their rates) every ``control_dt``; the physics runs at ``world.options.timestep``
+(0.5 ms by default) and between two control ticks each joint's local servo tracks
+``theta_ref + dtheta_ref (t - t_k)`` (``servo_interp="linear"``, the integrator's
+own prediction) or holds ``theta_ref`` (``"hold"``), with ``dtheta_ref`` as the
+velocity target of its PD (position actuator ``ctrl = target + kv/kp dtheta_ref``).
+The state is never written during a run.
+
+A :class:`Sample` is what one tick measures: the joint state and base pose the
+controller is given (as a real robot's encoders and IMU would give them), the
+ground wrench at RF from the contacts and from the ankle force/torque sensors,
+ZMPs, CoM, extremity poses (in B, and in S), foot tilt and slip.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from ifpc.sim import measure
+from ifpc.sim.world import FrameError, World
+
+__all__ = ["Harness", "Sample", "Command", "Log", "posture_hold"]
+
+
+@dataclass
+class Command:
+    """What a policy writes at one tick: joint angle references (generated joint order), optional rates,
+    extra log columns (references, status), and ``stop`` to end the run."""
+
+    theta_ref: np.ndarray
+    dtheta_ref: np.ndarray | None = None
+    row: dict = field(default_factory=dict)
+    stop: bool = False
+
+
+@dataclass
+class Sample:
+    """What one control tick measures. World = S (the support sole frame where it started)."""
+
+    t: float
+    state: measure.State
+    wrench: np.ndarray        # (6,) ground wrench from the contacts, about RF, S axes
+    wrench_ft: np.ndarray     # (6,) the same from the ankle F/T sensors
+    foot_wrenches: dict       # foot name -> (6,) contact wrench of that foot about RF
+    zmp: np.ndarray           # (2,) from `wrench`, relative to RF
+    zmp_ft: np.ndarray        # (2,)
+    rf: np.ndarray            # (3,) RF (support sole frame origin) in S
+    support_R: np.ndarray     # (3, 3) support sole orientation in S
+    tilt_deg: float
+    slip: float               # horizontal displacement of RF since the start, m
+    feet: dict                # foot name -> (R, p) of its sole frame in S
+    frames_B: dict            # extremity name -> 4x4 pose in B
+    frames_S: dict            # extremity name -> 4x4 pose in S
+    vel_B: dict               # extremity name -> (6,) (linear ; angular) velocity relative to B, B axes
+    ncon: int
+    fell: bool
+
+
+class Log:
+    """Columns of per-tick values; ``add(row)`` appends (missing columns get NaN)."""
+
+    def __init__(self):
+        self.columns: dict[str, list] = {}
+        self.n = 0
+
+    def add(self, row: Mapping):
+        for k, v in row.items():
+            col = self.columns.get(k)
+            if col is None:
+                col = self.columns[k] = [math.nan] * self.n
+            col.append(v)
+        self.n += 1
+        for col in self.columns.values():
+            if len(col) < self.n:
+                col.append(math.nan)
+
+    def array(self, name: str) -> np.ndarray:
+        return np.asarray(self.columns[name], dtype=float)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.columns
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.array(name)
+
+    def write_csv(self, path) -> None:
+        names = list(self.columns)
+        cols = [self.columns[n] for n in names]
+        with open(path, "w") as f:
+            f.write(",".join(names) + "\n")
+            for i in range(self.n):
+                f.write(",".join(_fmt(c[i]) for c in cols) + "\n")
+
+    @classmethod
+    def read_csv(cls, path) -> "Log":
+        log = cls()
+        with open(path) as f:
+            names = f.readline().strip().split(",")
+            log.columns = {n: [] for n in names}
+            for line in f:
+                for n, v in zip(names, line.rstrip("\n").split(",")):
+                    try:
+                        log.columns[n].append(float(v))
+                    except ValueError:
+                        log.columns[n].append(v)
+                log.n += 1
+        return log
+
+
+def _fmt(v) -> str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (bool, np.bool_)):
+        return str(int(v))
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return f"{float(v):.9g}"
+
+
+def _frame_id(model, name):
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+    if bid >= 0:
+        return mujoco.mjtObj.mjOBJ_BODY, bid
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+    if sid >= 0:
+        return mujoco.mjtObj.mjOBJ_SITE, sid
+    raise FrameError(f"robot model has no body or site named {name!r}")
+
+
+class Harness:
+    """Runs a policy on a :class:`World` at a fixed control period."""
+
+    def __init__(self, world: World, *, control_dt: float = 0.005, frames: Mapping[str, str] | None = None,
+                 servo_interp: str = "linear", fall_height: float = 0.6, fall_tilt_deg: float = 45.0):
+        if servo_interp not in ("linear", "hold"):
+            raise ValueError(f"servo_interp must be 'linear' or 'hold', got {servo_interp!r}")
+        self.world = world
+        self.control_dt = float(control_dt)
+        ts = world.model.opt.timestep
+        self.substeps = int(round(self.control_dt / ts))
+        if self.substeps < 1 or abs(self.substeps * ts - self.control_dt) > 1e-9:
+            raise ValueError(f"control_dt {control_dt} is not a multiple of the physics timestep {ts}")
+        self.servo_interp = servo_interp
+        self.frames = {n: _frame_id(world.model, f) for n, f in (frames or {}).items()}
+        self.fall_height = fall_height
+        self.fall_tilt_deg = fall_tilt_deg
+        self._theta_ref = None
+        self._dtheta_ref = None
+        self._t_ref = 0.0
+        self.rf0 = None
+        self.com0 = None
+
+    # -- state ----------------------------------------------------------------------
+    def reset(self, theta0) -> None:
+        """Place the robot (the only write of the state, before a run)."""
+        self.world.place(theta0)
+        self._theta_ref = np.asarray(theta0, dtype=float).copy()
+        self._dtheta_ref = np.zeros_like(self._theta_ref)
+        self._t_ref = 0.0
+        d = self.world.data
+        self.rf0 = d.site_xpos[self.world.support.site].copy()
+        self.com0 = d.subtree_com[self.world.root_body].copy()
+
+    @property
+    def time(self) -> float:
+        return float(self.world.data.time)
+
+    def sample(self) -> Sample:
+        w, m, d = self.world, self.world.model, self.world.data
+        st = measure.state(w)
+        rf = d.site_xpos[w.support.site].copy()
+        wrench = measure.contact_wrench(w, rf)
+        wrench_ft = measure.ft_wrench(w, rf)
+        foot_w = {f.name: measure.contact_wrench(w, rf, [f]) for f in w.feet}
+        R_s = d.site_xmat[w.support.site].reshape(3, 3).copy()
+        feet = {f.name: measure.foot_pose(w, f) for f in w.feet}
+        TB = st.base_pose
+        TBinv = np.eye(4)
+        TBinv[:3, :3] = TB[:3, :3].T
+        TBinv[:3, 3] = -TB[:3, :3].T @ TB[:3, 3]
+        vb = st.base_twist  # (lin, ang) at B's origin, S axes
+        frames_B, frames_S, vel_B = {}, {}, {}
+        buf = np.zeros(6)
+        for name, (kind, i) in self.frames.items():
+            T = np.eye(4)
+            if kind == mujoco.mjtObj.mjOBJ_BODY:
+                T[:3, :3] = d.xmat[i].reshape(3, 3)
+                T[:3, 3] = d.xpos[i]
+            else:
+                T[:3, :3] = d.site_xmat[i].reshape(3, 3)
+                T[:3, 3] = d.site_xpos[i]
+            frames_S[name] = T
+            frames_B[name] = TBinv @ T
+            mujoco.mj_objectVelocity(m, d, kind, i, buf, 0)  # (rot, lin) at the frame origin, world axes
+            v_lin = buf[3:] - vb[:3] - np.cross(vb[3:], T[:3, 3] - TB[:3, 3])
+            v_ang = buf[:3] - vb[3:]
+            vel_B[name] = np.concatenate([TB[:3, :3].T @ v_lin, TB[:3, :3].T @ v_ang])
+        tilt = measure.tilt_deg(R_s)
+        base_tilt = measure.tilt_deg(TB[:3, :3])
+        fell = bool(st.com[2] < self.fall_height * self.com0[2] or base_tilt > self.fall_tilt_deg)
+        return Sample(
+            t=float(d.time), state=st, wrench=wrench, wrench_ft=wrench_ft, foot_wrenches=foot_w,
+            zmp=measure.zmp(wrench), zmp_ft=measure.zmp(wrench_ft), rf=rf, support_R=R_s, tilt_deg=tilt,
+            slip=float(np.linalg.norm((rf - self.rf0)[:2])), feet=feet, frames_B=frames_B, frames_S=frames_S,
+            vel_B=vel_B, ncon=int(d.ncon), fell=fell)
+
+    # -- actuation --------------------------------------------------------------------
+    def command(self, theta_ref, dtheta_ref=None) -> None:
+        """Set the servo references for the coming control period."""
+        theta_ref = np.asarray(theta_ref, dtype=float)
+        if theta_ref.shape != (self.world.nj,):
+            raise ValueError(f"theta_ref: expected shape ({self.world.nj},), got {theta_ref.shape}")
+        if not np.all(np.isfinite(theta_ref)):
+            raise FloatingPointError("theta_ref is not finite")
+        self._theta_ref = theta_ref.copy()
+        self._dtheta_ref = (np.zeros_like(theta_ref) if dtheta_ref is None
+                            else np.asarray(dtheta_ref, dtype=float).copy())
+        self._t_ref = self.time
+
+    def advance(self) -> None:
+        """Run the physics over one control period with the servos tracking the references."""
+        w, m, d = self.world, self.world.model, self.world.data
+        act, ratio = w.theta_act, w.kv / w.kp
+        for _ in range(self.substeps):
+            if self.servo_interp == "linear":
+                target = self._theta_ref + self._dtheta_ref * (d.time - self._t_ref)
+            else:
+                target = self._theta_ref
+            d.ctrl[act] = target + ratio * self._dtheta_ref
+            mujoco.mj_step(m, d)
+
+    # -- loop -------------------------------------------------------------------------
+    def run(self, policy: Callable[[float, Sample], Command], duration: float, *,
+            log_sample: Callable[[Sample], dict] | None = None, progress: bool | str = False,
+            stop_on_fall: bool = True) -> Log:
+        """Tick the policy every control period for ``duration`` s; one log row per tick.
+
+        Each row has ``t``, the default measured columns (:func:`default_columns`,
+        or ``log_sample(sample)``) and the policy's ``Command.row``.  The run stops
+        early if the robot falls (``stop_on_fall``), a policy asks to, or the state
+        stops being finite; ``Log.meta`` tells why.
+        """
+        log = Log()
+        n = int(round(duration / self.control_dt))
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=n, desc=progress if isinstance(progress, str) else "sim", unit="tick",
+                       leave=False, dynamic_ncols=True, mininterval=0.5)
+        t0 = self.time
+        wall0 = time.perf_counter()
+        meta = {"fell": False, "t_fall": None, "stopped": None, "ticks": 0}
+        try:
+            for k in range(n + 1):
+                s = self.sample()
+                t = s.t - t0
+                row = {"t": t}
+                row.update(log_sample(s) if log_sample else default_columns(s, self.world))
+                if s.fell and not meta["fell"]:
+                    meta["fell"], meta["t_fall"] = True, t
+                cmd = policy(t, s)
+                row.update(cmd.row)
+                log.add(row)
+                meta["ticks"] = k + 1
+                if (s.fell and stop_on_fall) or cmd.stop or k == n:
+                    if cmd.stop:
+                        meta["stopped"] = "policy"
+                    elif s.fell:
+                        meta["stopped"] = "fell"
+                    break
+                self.command(cmd.theta_ref, cmd.dtheta_ref)
+                self.advance()
+                if not np.all(np.isfinite(self.world.data.qpos)):
+                    meta["fell"], meta["t_fall"], meta["stopped"] = True, t, "diverged"
+                    break
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+        meta["wall_time"] = time.perf_counter() - wall0
+        meta["sim_time"] = self.time - t0
+        log.meta = meta
+        return log
+
+
+def default_columns(s: Sample, world: World) -> dict:
+    """The measured columns every run logs (planar: x, z and pitch only)."""
+    st = s.state
+    row = {"com_x": st.com[0], "com_z": st.com[2]}
+    if not world.planar:
+        row["com_y"] = st.com[1]
+    w, wf = s.wrench, s.wrench_ft
+    if world.planar:
+        row.update(fx=w[0], fz=w[2], ty=w[4], fx_ft=wf[0], fz_ft=wf[2], ty_ft=wf[4],
+                   zmp_x=s.zmp[0], zmp_x_ft=s.zmp_ft[0])
+    else:
+        row.update(fx=w[0], fy=w[1], fz=w[2], tx=w[3], ty=w[4], tz=w[5],
+                   fx_ft=wf[0], fy_ft=wf[1], fz_ft=wf[2], tx_ft=wf[3], ty_ft=wf[4], tz_ft=wf[5],
+                   zmp_x=s.zmp[0], zmp_y=s.zmp[1], zmp_x_ft=s.zmp_ft[0], zmp_y_ft=s.zmp_ft[1])
+        for name, fw in s.foot_wrenches.items():
+            row[f"fz_{name}"] = fw[2]
+    row.update(foot_tilt_deg=s.tilt_deg, foot_slip=s.slip, ncon=s.ncon, fell=int(s.fell))
+    return row
+
+
+def posture_hold(theta0) -> Callable[[float, Sample], Command]:
+    """The simplest policy: hold ``theta0`` with the joint servos (joint-space PD posture hold)."""
+    theta0 = np.asarray(theta0, dtype=float).copy()
+
+    def policy(t, s):
+        return Command(theta0)
+
+    return policy

@@ -1,0 +1,199 @@
+"""Measured signals of the simulated robot, as its sensors (or an observer with MuJoCo's full state) see them.
+
+Frames: the world frame IS S, the support sole frame where it started (``World.place``
+puts S at the origin with identity orientation before a run).  Wrenches are
+``(fx, fy, fz, tx, ty, tz)``, linear first, about RF (the current position of the
+support sole frame's origin, which stays at the origin while the foot neither
+tilts nor slips), in S axes.  Planar projections keep rows (x, z, pitch).
+
+* :func:`contact_wrench`: the ground wrench from MuJoCo's contact forces, every
+  contact between the floor and a sole, moved to RF.
+* :func:`ft_wrench`: the same wrench as a 6-axis force/torque sensor at the ankle
+  gives it (MuJoCo ``force``/``torque`` sensors on the ankle site), after the
+  usual static compensation of the mass below the sensor.
+* :func:`zmp`: ``x = -ty/fz``, ``y = tx/fz`` relative to RF.
+* :func:`state`: theta, dtheta (generated joint order), base pose and twist, CoM.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ifpc.sim.convert import spatial_rotlin_to_linang
+
+__all__ = ["contact_wrench", "ft_wrench", "foot_ft_wrench", "zmp", "planar", "State", "state",
+           "foot_pose", "tilt_deg", "polygon_margin", "rect_corners", "convex_hull"]
+
+G0 = 9.81
+_PLANAR_ROWS = (0, 2, 4)  # x, z, pitch of a 6D vector
+
+
+def planar(v6) -> np.ndarray:
+    """(x, z, pitch) rows of a 6D vector (linear first)."""
+    return np.asarray(v6, dtype=float)[..., _PLANAR_ROWS]
+
+
+def _moved(f, t_about_p, p, ref):
+    """Torque about ``ref`` of a wrench (f, t) given about ``p``."""
+    return t_about_p + np.cross(p - ref, f)
+
+
+def contact_wrench(world, point=None, feet=None) -> np.ndarray:
+    """Ground wrench on the robot (6,) about ``point`` (default RF: the support site) in world = S axes.
+
+    Sums every active contact between the floor and the soles of ``feet`` (default all).
+    """
+    m, d = world.model, world.data
+    ref = d.site_xpos[world.support.site] if point is None else np.asarray(point, dtype=float)
+    geoms = {f.sole_geom for f in (world.feet if feet is None else feet)}
+    floor = world.floor_geom
+    out = np.zeros(6)
+    buf = np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        g1, g2 = int(c.geom1), int(c.geom2)
+        if g1 == floor and g2 in geoms:
+            sign = 1.0   # the contact force acts on geom2 along +normal (geom1 -> geom2)
+        elif g2 == floor and g1 in geoms:
+            sign = -1.0
+        else:
+            continue
+        if c.efc_address < 0:
+            continue
+        mujoco.mj_contactForce(m, d, i, buf)
+        frame = c.frame.reshape(3, 3)  # rows: normal, tangent 1, tangent 2
+        f = sign * (frame.T @ buf[:3])
+        t = sign * (frame.T @ buf[3:])
+        out[:3] += f
+        out[3:] += _moved(f, t, c.pos, ref)
+    return out
+
+
+def foot_ft_wrench(world, foot, point=None) -> np.ndarray:
+    """Ground wrench under one foot from its ankle force/torque sensor, about ``point`` (default RF).
+
+    MuJoCo's ``force``/``torque`` sensors give the wrench the parent applies to the
+    foot subtree, in the sensor site's frame, about the site.  Standing foot
+    (zero acceleration): ground = -parent - gravity of the mass below the sensor,
+    which is compensated statically with its known mass and CoM.
+    """
+    m, d = world.model, world.data
+    ref = d.site_xpos[world.support.site] if point is None else np.asarray(point, dtype=float)
+    R = d.site_xmat[foot.ft_site].reshape(3, 3)
+    p = d.site_xpos[foot.ft_site]
+    f_par = R @ d.sensordata[foot.force_adr:foot.force_adr + 3]
+    t_par = R @ d.sensordata[foot.torque_adr:foot.torque_adr + 3]
+    c = d.subtree_com[foot.ft_body]
+    w_grav = np.array([0.0, 0.0, foot.subtree_mass * G0])  # minus the weight: m g e_z
+    f = -f_par + w_grav
+    t = -_moved(f_par, t_par, p, ref) + np.cross(c - ref, w_grav)
+    return np.concatenate([f, t])
+
+
+def ft_wrench(world, point=None, feet=None) -> np.ndarray:
+    """Sum of :func:`foot_ft_wrench` over ``feet`` (default all)."""
+    return sum((foot_ft_wrench(world, f, point) for f in (world.feet if feet is None else feet)), np.zeros(6))
+
+
+def zmp(wrench, min_fz: float = 1e-6) -> np.ndarray:
+    """ZMP (x, y) relative to the wrench's reference point: x = -ty/fz, y = tx/fz (NaN without contact)."""
+    w = np.asarray(wrench, dtype=float)
+    fz = w[2]
+    if fz <= min_fz:
+        return np.array([np.nan, np.nan])
+    return np.array([-w[4] / fz, w[3] / fz])
+
+
+def foot_pose(world, foot) -> tuple[np.ndarray, np.ndarray]:
+    """World pose (R, p) of a foot's sole frame."""
+    d = world.data
+    return d.site_xmat[foot.site].reshape(3, 3).copy(), d.site_xpos[foot.site].copy()
+
+
+def tilt_deg(R) -> float:
+    """Angle (deg) between a frame's z axis and the vertical."""
+    return float(np.degrees(np.arccos(np.clip(np.asarray(R)[2, 2], -1.0, 1.0))))
+
+
+@dataclass
+class State:
+    """What the controller is given: the measured joint state and base pose, plus what the harness logs."""
+
+    theta: np.ndarray       # (nj,) generated joint order
+    dtheta: np.ndarray      # (nj,)
+    base_pose: np.ndarray   # (4, 4) pose of B in S
+    base_twist: np.ndarray  # (6,) velocity of B's origin and angular velocity, S axes
+    com: np.ndarray         # (3,) CoM in S
+    com_vel: np.ndarray     # (3,)
+    momentum: np.ndarray    # (6,) (m dr_G ; r_G x m dr_G + L_G) about the origin of S, S axes
+
+
+def state(world) -> State:
+    """Measured state (needs ``mj_forward``/``mj_step`` to have run; subtree velocities are computed here)."""
+    m, d = world.model, world.data
+    theta = d.qpos[world.theta_qadr].copy()
+    dtheta = d.qvel[world.theta_dadr].copy()
+    b = world.base_body
+    T = np.eye(4)
+    T[:3, :3] = d.xmat[b].reshape(3, 3)
+    T[:3, 3] = d.xpos[b]
+    v = np.zeros(6)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
+    mujoco.mj_subtreeVel(m, d)
+    r = world.root_body
+    com = d.subtree_com[r].copy()
+    vcom = d.subtree_linvel[r].copy()
+    lin = world.mass * vcom
+    ang = np.cross(com, lin) + d.subtree_angmom[r]
+    return State(theta, dtheta, T, spatial_rotlin_to_linang(v), com, vcom, np.concatenate([lin, ang]))
+
+
+# --------------------------------------------------------------------------- support polygon
+
+
+def rect_corners(rect, R=None, p=None) -> np.ndarray:
+    """(4, 2) corners (x, y) of a sole rectangle (x_front, x_back, y_left, y_right), optionally posed by (R, p)."""
+    x_front, x_back, y_left, y_right = rect
+    local = np.array([[x_front, y_left, 0], [x_back, y_left, 0], [x_back, y_right, 0], [x_front, y_right, 0]], float)
+    if R is not None:
+        local = local @ np.asarray(R).T + np.asarray(p)
+    return local[:, :2]
+
+
+def convex_hull(points) -> np.ndarray:
+    """Counter-clockwise convex hull (monotone chain) of 2D points."""
+    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def polygon_margin(point, hull) -> float:
+    """Signed distance from a 2D point to the edges of a CCW convex polygon: > 0 inside, < 0 outside."""
+    x = np.asarray(point, dtype=float)
+    if not np.all(np.isfinite(x)):
+        return float("nan")
+    hull = np.asarray(hull, dtype=float)
+    dists = []
+    for i in range(len(hull)):
+        a, b = hull[i], hull[(i + 1) % len(hull)]
+        e = b - a
+        n = np.array([-e[1], e[0]]) / np.linalg.norm(e)  # inward normal of a CCW polygon
+        dists.append(float(n @ (x - a)))
+    return min(dists)

@@ -1,0 +1,440 @@
+"""The simulated world: a robot config loaded in MuJoCo with a floating base, a floor, box soles and servos.
+
+:func:`build_world` turns a robot config (``robots/<name>/robot.toml``) into a :class:`World`:
+
+* the model file is loaded with :func:`ifpc.sim.mjmodel.load_spec` and a floating
+  base (``root="planar"`` for a planar config: slide x, slide z, hinge y at the
+  top body; ``root="free"`` otherwise);
+* a flat floor (plane at z = 0) and one box sole per foot, the support foot's
+  matching the config's ``[sole]`` rectangle around S (other feet get the same
+  rectangle mirrored in y), its bottom face on the foot's sole frame.  Every
+  other geom of the model is made non-colliding, so only soles touch the floor;
+  sliding friction ``mu`` on floor and soles;
+* angle mode as on HRP-2: one position actuator per theta joint (and per locked
+  joint, holding its locked value), a stiff local PD whose gains come from a
+  servo bandwidth and damping ratio and the joint's inertia with the support foot
+  held (``kp = (D11_ii + armature) w^2``, ``kv = 2 zeta (D11_ii + armature) w``),
+  and the reflected rotor inertia as joint armature;
+* sites: ``ifpc_S_<foot>`` at each foot's sole frame (the first is S, the support
+  frame with the config's offset) and ``ifpc_ft_<foot>`` at the foot's ankle
+  (origin of the first jointed body above the sole), carrying a MuJoCo
+  ``force`` and ``torque`` sensor: a 6-axis force/torque sensor as on HRP-2.
+
+No state is written here except by :meth:`World.place`, which sets the initial
+state once, before a run (support foot flat on the floor, its sole touching).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ifpc.sim.convert import matrix_to_quat, quat_to_matrix
+from ifpc.sim.mjmodel import load_spec
+
+__all__ = ["ServoParams", "WorldOptions", "Foot", "World", "build_world", "FrameError"]
+
+_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
+_ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+G0 = 9.81
+
+
+class FrameError(ValueError):
+    """A frame a scenario needs is not in the robot model (one line, names the frame)."""
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    """Local joint servo (position actuator) and rotor parameters.
+
+    ``armature`` maps joint-name glob patterns to the reflected rotor inertia
+    (kg m^2; first matching pattern wins; ``"*"`` is the default).  The PD gains
+    of joint i are ``kp = I_i w^2`` and ``kv = 2 zeta I_i w`` with
+    ``w = 2 pi bandwidth_hz`` and ``I_i = max(D11_ii, min_inertia) + armature_i``
+    (D11: joint-space inertia with the support foot held, at the initial posture).
+    """
+
+    bandwidth_hz: float = 20.0
+    damping_ratio: float = 1.0
+    armature: tuple[tuple[str, float], ...] = (("*", 0.3),)
+    min_inertia: float = 0.01
+    #: numerical stability of the explicit position gain: kp <= M_ii (stability / timestep)^2,
+    #: M_ii the joint's own floating-base inertia (with armature) at the initial posture
+    stability: float = 0.5
+    #: keep the model file's joint damping and friction loss (URDF <dynamics>)
+    keep_joint_dynamics: bool = True
+
+    def armature_of(self, joint: str) -> float:
+        for pattern, value in self.armature:
+            if fnmatch.fnmatchcase(joint, pattern):
+                return float(value)
+        return 0.0
+
+
+@dataclass(frozen=True)
+class WorldOptions:
+    """Physics options of the simulated world."""
+
+    timestep: float = 0.0005
+    mu: float = 1.0
+    #: sole frames that get a box sole; the first is the support foot (default: the config's support frame)
+    feet: tuple[str, ...] = ()
+    sole_thickness: float = 0.02
+    #: contact softness (MuJoCo solref: time constant s, damping ratio) and impedance
+    solref: tuple[float, float] = (0.004, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
+    integrator: str = "implicitfast"
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    servo: ServoParams = field(default_factory=ServoParams)
+    #: add visual-only capsules between joints when the model has (almost) no visual geoms (URDF without meshes)
+    visual_skeleton: bool = True
+
+
+@dataclass
+class Foot:
+    """One foot of the world: its sole geom, sole-frame site, ankle F/T site and sensors."""
+
+    name: str
+    frame: str
+    body: int              # body holding the sole frame
+    site: int              # site at the sole frame (S for the support foot)
+    sole_geom: int
+    ft_site: int
+    ft_body: int           # body whose interaction with its parent the sensor measures
+    force_adr: int
+    torque_adr: int
+    subtree_mass: float    # mass below the sensor (the ft body's subtree)
+    rect: tuple[float, float, float, float]  # x_front, x_back, y_left, y_right in the sole frame
+
+
+@dataclass
+class World:
+    """A compiled simulation model with everything the harness needs indexed."""
+
+    config: object
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    options: WorldOptions
+    joint_names: list[str]
+    planar: bool
+    theta_qadr: np.ndarray
+    theta_dadr: np.ndarray
+    theta_act: np.ndarray
+    locked_act: np.ndarray
+    locked_values: np.ndarray
+    kp: np.ndarray
+    kv: np.ndarray
+    armature: np.ndarray
+    feet: list[Foot]
+    base_body: int
+    root_body: int
+    floor_geom: int
+    root_qadr: int
+    root_dadr: int
+    mass: float
+
+    @property
+    def support(self) -> Foot:
+        return self.feet[0]
+
+    @property
+    def nj(self) -> int:
+        return len(self.joint_names)
+
+    def foot(self, name_or_frame: str) -> Foot:
+        for f in self.feet:
+            if name_or_frame in (f.name, f.frame):
+                return f
+        raise FrameError(f"no foot {name_or_frame!r} in the world (have: {', '.join(f.frame for f in self.feet)})")
+
+    # -- initial state ---------------------------------------------------------------
+    def place(self, theta, *, locked: dict[str, float] | None = None) -> None:
+        """Set the initial state (once, before a run): joints at ``theta``, zero velocity,
+        the support sole frame S at the world origin with identity orientation (the
+        sole flat on the floor, touching it), servo targets at the same angles."""
+        m, d = self.model, self.data
+        theta = np.asarray(theta, dtype=float).reshape(-1)
+        if theta.shape != (self.nj,):
+            raise ValueError(f"theta has {theta.size} values for {self.nj} joints")
+        mujoco.mj_resetData(m, d)
+        qpos = m.qpos0.copy()
+        qpos[self.theta_qadr] = theta
+        for k, a in enumerate(self.locked_act):
+            jid = int(m.actuator_trnid[a, 0])
+            qpos[m.jnt_qposadr[jid]] = self.locked_values[k]
+        S = self.support.site
+        r = self.root_qadr
+        if self.planar:
+            # root (x, z, pitch): rotate so S is level, then translate it to the origin
+            qpos[r:r + 3] = 0.0
+            d.qpos[:] = qpos
+            mujoco.mj_kinematics(m, d)
+            R = d.site_xmat[S].reshape(3, 3)
+            pitch = math.atan2(R[0, 2], R[0, 0])  # rotation about +y of S
+            qpos[r + 2] = -pitch
+            d.qpos[:] = qpos
+            mujoco.mj_kinematics(m, d)
+            p = d.site_xpos[S].copy()
+            qpos[r] -= p[0]
+            qpos[r + 1] -= p[2]
+        else:
+            qpos[r:r + 3] = 0.0
+            qpos[r + 3:r + 7] = (1.0, 0.0, 0.0, 0.0)
+            d.qpos[:] = qpos
+            mujoco.mj_kinematics(m, d)
+            R_bs = d.site_xmat[S].reshape(3, 3).copy()  # root at identity: pose of S in the root frame
+            p_bs = d.site_xpos[S].copy()
+            R_root = R_bs.T
+            qpos[r:r + 3] = -R_root @ p_bs
+            qpos[r + 3:r + 7] = matrix_to_quat(R_root)
+        d.qpos[:] = qpos
+        d.qvel[:] = 0.0
+        d.ctrl[self.theta_act] = theta
+        d.ctrl[self.locked_act] = self.locked_values
+        mujoco.mj_forward(m, d)
+        R = d.site_xmat[S].reshape(3, 3)
+        err = max(np.abs(R - np.eye(3)).max(), np.abs(d.site_xpos[S]).max())
+        if err > 1e-9:
+            raise RuntimeError(f"could not place the support frame at the origin (error {err:.2e}); is S level in the plane?")
+
+
+# --------------------------------------------------------------------------- building
+
+
+def _resolve_frame(spec: mujoco.MjSpec, frame: str):
+    """(body, pos, R) of a body or site name: the body holding it and its pose in that body."""
+    body = spec.body(frame)
+    if body is not None:
+        return body, np.zeros(3), np.eye(3)
+    site = spec.site(frame)
+    if site is not None:
+        body = site.parent
+        q = np.asarray(site.quat, dtype=float)
+        return body, np.asarray(site.pos, dtype=float).copy(), quat_to_matrix(q)
+    raise FrameError(f"robot model has no body or site named {frame!r}")
+
+
+def _jointed_ancestor(body):
+    """The body itself or its first ancestor that has a joint (the foot link below the ankle)."""
+    b = body
+    while b is not None and b.first_joint() is None:
+        parent = b.parent
+        if parent is None or parent.name == "world" or parent is b:
+            break
+        b = parent
+    return b if b is not None and b.first_joint() is not None else body
+
+
+def _mirror_rect(rect):
+    x_front, x_back, y_left, y_right = rect
+    return (x_front, x_back, -y_right, -y_left)
+
+
+def build_world(config, joint_names, *, options: WorldOptions | None = None,
+                posture=None) -> World:
+    """Build the simulation model of a robot config.
+
+    ``config`` is a :class:`ifpc.derive.config.RobotConfig`; ``joint_names`` are the
+    theta joints in the generated model's order (``ifpc.runtime.load(folder).joint_names``);
+    ``posture`` (theta values, default the config's ``[posture]``) sets the servo gains'
+    inertias.  Raises :class:`FrameError` when a foot frame is missing.
+    """
+    from ifpc.sim.mjcheck import build_model as build_inertia_model, mujoco_terms
+
+    options = options or WorldOptions()
+    if config.sole is None:
+        raise FrameError(f"{config.path}: no [sole] table: the simulator needs the sole rectangle")
+    planar = bool(config.planar)
+    spec = load_spec(config.model_path, root="planar" if planar else "free")
+    joint_names = list(joint_names)
+    feet_frames = list(options.feet) or [config.support_frame]
+    if feet_frames[0] != config.support_frame:
+        raise FrameError(f"the first foot must be the support frame {config.support_frame!r}, got {feet_frames[0]!r}")
+
+    # physics options
+    spec.option.timestep = options.timestep
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{options.integrator.upper()}")
+    spec.option.cone = getattr(mujoco.mjtCone, f"mjCONE_{options.cone.upper()}")
+    spec.option.impratio = options.impratio
+    spec.option.gravity = [0.0, 0.0, -G0]
+
+    # only soles collide
+    n_visual = 0
+    for g in spec.geoms:
+        g.contype = 0
+        g.conaffinity = 0
+        n_visual += 1
+    if options.visual_skeleton and n_visual < len(spec.bodies) // 3:
+        for b in spec.bodies:
+            parent = b.parent
+            if parent is None or parent.name == "world" or b.name == "world":
+                continue
+            p = np.asarray(b.pos, dtype=float)
+            if np.linalg.norm(p) < 1e-3:
+                continue
+            parent.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, *p], size=[0.025, 0, 0],
+                            contype=0, conaffinity=0, mass=0.0, group=1, rgba=[0.55, 0.55, 0.6, 1])
+    spec.compiler.discardvisual = False  # keep the visual-only geoms (URDF loading sets it)
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960
+
+    top = spec.worldbody.first_body()
+    floor = spec.worldbody.add_geom(
+        name="ifpc_floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+        contype=1, conaffinity=1, condim=3, friction=[options.mu, 0.005, 0.0001],
+        solref=list(options.solref), solimp=list(options.solimp), rgba=[0.8, 0.8, 0.8, 1])
+    del floor
+    spec.worldbody.add_light(pos=[0, -1.5, 3.0], dir=[0, 0.4, -1])
+
+    sole = config.sole
+    support_rect = (sole.x_front, sole.x_back, sole.y_left, sole.y_right)
+    h = options.sole_thickness / 2
+    foot_specs = []
+    for k, frame in enumerate(feet_frames):
+        body, pos, R = _resolve_frame(spec, frame)
+        if k == 0:
+            pos = pos + R @ np.asarray(config.support_offset, dtype=float)
+        rect = support_rect if k == 0 else _mirror_rect(support_rect)
+        x_front, x_back, y_left, y_right = rect
+        short = "support" if k == 0 else f"foot{k}"
+        quat = matrix_to_quat(R)
+        site = body.add_site(name=f"ifpc_S_{short}", pos=list(pos), quat=list(quat), size=[0.01, 0.01, 0.01])
+        centre = np.array([(x_front + x_back) / 2, (y_left + y_right) / 2, h])
+        body.add_geom(
+            name=f"ifpc_sole_{short}", type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[(x_front - x_back) / 2, (y_left - y_right) / 2, h],
+            pos=list(pos + R @ centre), quat=list(quat),
+            contype=1, conaffinity=1, condim=3, friction=[options.mu, 0.005, 0.0001],
+            solref=list(options.solref), solimp=list(options.solimp), mass=0.0,
+            rgba=[0.2, 0.4, 0.8, 0.6] if k == 0 else [0.8, 0.4, 0.2, 0.6])
+        ftb = _jointed_ancestor(body)
+        ft = ftb.add_site(name=f"ifpc_ft_{short}", pos=[0.0, 0.0, 0.0], size=[0.012, 0.012, 0.012])
+        spec.add_sensor(name=f"ifpc_force_{short}", type=mujoco.mjtSensor.mjSENS_FORCE,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ft.name)
+        spec.add_sensor(name=f"ifpc_torque_{short}", type=mujoco.mjtSensor.mjSENS_TORQUE,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ft.name)
+        foot_specs.append((short, frame, body.name, site.name, f"ifpc_sole_{short}", ft.name, ftb.name, rect))
+
+    # joints: theta, locked, unknown
+    joints = {j.name: j for j in spec.joints}
+    root_names = {"root_x", "root_z", "root_pitch"} if planar else set()
+    missing = [n for n in joint_names if n not in joints]
+    if missing:
+        raise FrameError(f"robot model has no joint {missing[0]!r} (from the generated folder's joint names)")
+    locked = dict(config.locked)
+    others = [n for n, j in joints.items() if n not in joint_names and n not in locked
+              and n not in root_names and int(j.type) != _FREE]
+    if others:
+        raise FrameError(f"joint {others[0]!r} is neither a theta joint of the generated model nor locked in the config")
+
+    servo = options.servo
+    if not servo.keep_joint_dynamics:
+        for j in spec.joints:
+            j.damping = 0.0
+            j.frictionloss = 0.0
+    arm = {n: servo.armature_of(n) for n in list(joint_names) + list(locked)}
+    for n, a in arm.items():
+        joints[n].armature = a
+
+    # servo inertias: D11 diagonal with the support foot held (MuJoCo, no armature)
+    theta0 = np.asarray(posture if posture is not None
+                        else [config.posture.get(n, 0.0) for n in joint_names], dtype=float)
+    inertia_model = build_inertia_model(config.model_path)
+    terms = mujoco_terms(config.model_path, joint_names=joint_names, locked=locked,
+                         support_frame=config.support_frame, support_offset=np.asarray(config.support_offset),
+                         theta=theta0, model=inertia_model)
+    d11 = np.diag(terms["mass_matrix"])
+    w = 2 * math.pi * servo.bandwidth_hz
+    inert = {n: max(float(d11[i]), servo.min_inertia) + arm[n] for i, n in enumerate(joint_names)}
+    for n in locked:
+        inert[n] = servo.min_inertia + arm[n]
+    for n in list(joint_names) + list(locked):
+        I = inert[n]
+        act = spec.add_actuator(name=f"servo_{n}", target=n, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=I * w * w, kv=2 * servo.damping_ratio * I * w)
+
+    model = spec.compile()
+    data = mujoco.MjData(model)
+
+    def jid(n):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)
+
+    def aid(n):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"servo_{n}")
+
+    theta_ids = [jid(n) for n in joint_names]
+    for n, j in zip(joint_names, theta_ids):
+        if int(model.jnt_type[j]) not in _ONE_DOF:
+            raise FrameError(f"joint {n!r} is not a hinge or slide joint")
+    theta_qadr = np.array([model.jnt_qposadr[j] for j in theta_ids], dtype=int)
+    theta_dadr = np.array([model.jnt_dofadr[j] for j in theta_ids], dtype=int)
+    theta_act = np.array([aid(n) for n in joint_names], dtype=int)
+    locked_act = np.array([aid(n) for n in locked], dtype=int)
+    locked_values = np.array([float(v) for v in locked.values()])
+    kp = np.array([model.actuator_gainprm[a, 0] for a in theta_act])
+    kv = np.array([-model.actuator_biasprm[a, 2] for a in theta_act])
+
+    feet = []
+    for short, frame, bname, sname, gname, ftname, ftbname, rect in foot_specs:
+        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, bname)
+        ftbid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ftbname)
+        fs = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"ifpc_force_{short}")
+        ts = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"ifpc_torque_{short}")
+        feet.append(Foot(
+            name=short, frame=frame, body=bid,
+            site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, sname),
+            sole_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, gname),
+            ft_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ftname),
+            ft_body=ftbid, force_adr=int(model.sensor_adr[fs]), torque_adr=int(model.sensor_adr[ts]),
+            subtree_mass=float(model.body_subtreemass[ftbid]), rect=rect))
+
+    base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, config.base_frame)
+    if base < 0:
+        raise FrameError(f"robot model has no body named {config.base_frame!r} (base_frame)")
+    root_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, top.name)
+    root_jnt = int(model.body_jntadr[root_body])
+    world = World(
+        config=config, model=model, data=data, options=options, joint_names=joint_names, planar=planar,
+        theta_qadr=theta_qadr, theta_dadr=theta_dadr, theta_act=theta_act, locked_act=locked_act,
+        locked_values=locked_values, kp=kp, kv=kv,
+        armature=np.array([arm[n] for n in joint_names]), feet=feet, base_body=base, root_body=root_body,
+        floor_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ifpc_floor"),
+        root_qadr=int(model.jnt_qposadr[root_jnt]), root_dadr=int(model.jnt_dofadr[root_jnt]),
+        mass=float(mujoco.mj_getTotalmass(model)))
+    world.place(theta0)
+    # cap kp where the joint's own (floating-base) inertia is too small for the timestep
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    all_act = list(theta_act) + list(locked_act)
+    for a in all_act:
+        dof = int(model.jnt_dofadr[model.actuator_trnid[a, 0]])
+        kp_max = M[dof, dof] * (servo.stability / options.timestep) ** 2
+        kp_a = model.actuator_gainprm[a, 0]
+        if kp_a > kp_max:
+            scale = kp_max / kp_a
+            model.actuator_gainprm[a, 0] = kp_max
+            model.actuator_biasprm[a, 1] = -kp_max
+            model.actuator_biasprm[a, 2] *= math.sqrt(scale)
+    world.kp = np.array([model.actuator_gainprm[a, 0] for a in theta_act])
+    world.kv = np.array([-model.actuator_biasprm[a, 2] for a in theta_act])
+    return world
+
+
+def load_world(robot_dir: str | os.PathLike, generated: str | os.PathLike, *,
+               options: WorldOptions | None = None):
+    """(World, RobotConfig, runtime Model) of ``robots/<name>`` and its generated folder."""
+    from ifpc.derive.config import load_config
+    from ifpc.runtime import load
+
+    robot_dir = Path(robot_dir)
+    cfg_path = robot_dir / "robot.toml" if robot_dir.is_dir() else robot_dir
+    config = load_config(cfg_path)
+    gen = load(generated)
+    return build_world(config, gen.joint_names, options=options), config, gen
