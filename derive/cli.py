@@ -7,6 +7,7 @@ a failed check exits 1.
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import importlib.util
 import sys
@@ -24,6 +25,20 @@ def default_out(name: str) -> Path:
     return base / "generated" / name
 
 
+def _derive_command(args) -> str:
+    """The `ifpc derive` command line that regenerates what `args` checks."""
+    parts = ["ifpc derive", str(args.config)]
+    if args.out is not None:
+        parts += ["--out", str(args.out)]
+    if args.backend != "casadi":
+        parts += ["--backend", args.backend]
+    if args.real != "double":
+        parts += ["--real", args.real]
+    if args.latex is not None:
+        parts += ["--latex", str(args.latex)]
+    return " ".join(parts)
+
+
 def cmd_derive(args) -> int:
     from .codegen import diff_folder, write_folder
     from .pipeline import derive
@@ -33,14 +48,26 @@ def cmd_derive(args) -> int:
     dest = gen.dest
     if args.check:
         diff = diff_folder(files, dest)
+        if gen.latex is not None:
+            path, text = gen.latex
+            if not path.is_file():
+                diff.append(f"missing file: {path}")
+            elif path.read_text(encoding="utf-8") != text:
+                diff.extend(difflib.unified_diff(path.read_text(encoding="utf-8").splitlines(), text.splitlines(),
+                                                 fromfile=f"{path} (on disk)", tofile=f"{path} (regenerated)", lineterm="", n=2))
         if diff:
             print("\n".join(diff))
-            print(f"ifpc: {dest} is out of date ({len(diff)} diff lines); regenerate with `ifpc derive {args.config}`",
+            print(f"ifpc: {dest} is out of date ({len(diff)} diff lines); regenerate with `{_derive_command(args)}`",
                   file=sys.stderr)
             return 1
         print(f"{dest}: up to date ({len(files)} files, {time.perf_counter() - t0:.1f} s)")
         return 0
     write_folder(files, dest)
+    if gen.latex is not None:
+        path, text = gen.latex
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+        print(f"wrote {path} (closed-form D21, vC2, g2)")
     ops = {f["name"]: f["ops"] for f in gen.last_manifest["functions"]}
     print(f"wrote {dest} ({len(files)} files) in {time.perf_counter() - t0:.1f} s; "
           f"ops: d21 {ops['d21']}, mass_matrix {ops['mass_matrix']}, terms {ops['terms']}")
@@ -59,11 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("derive", help="derive the model terms of a robot config and emit C99")
     d.add_argument("config", type=Path, help="robot config (TOML)")
-    d.add_argument("--out", type=Path, default=None, help="output folder (default: generated/<name>/)")
+    d.add_argument("--out", type=Path, default=None, help="output folder (default: generated/<name>/, generated/<name>_sympy/ with --backend sympy)")
     d.add_argument("--check", action="store_true", help="do not write: fail with a diff if the folder is not what would be generated")
     d.add_argument("--backend", choices=("casadi", "sympy"), default="casadi", help="derivation: CasADi spatial recursions (default) or SymPy Euler-Lagrange (planar only)")
     d.add_argument("--real", choices=("double", "float"), default="double", help="C floating-point type")
-    d.add_argument("--latex", action="store_true", help="with --backend sympy: also write the closed-form model as Markdown/LaTeX")
+    d.add_argument("--latex", type=Path, default=None, metavar="PATH",
+                   help="with --backend sympy: also write the closed-form D21, vC2, g2 as Markdown with LaTeX to PATH")
     d.set_defaults(func=cmd_derive)
 
     v = sub.add_parser("verify", help="check a generated folder against Pinocchio and MuJoCo")

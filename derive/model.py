@@ -215,6 +215,11 @@ def _load_pinocchio(path: Path):
         raise ConfigError(f"{path}: the model parser failed: {msg}") from None
 
 
+def _unaligned_axis(jmodel):
+    """The axis of an unaligned joint (the generic JointModel wrapper only has it after extract())."""
+    return jmodel.axis if hasattr(jmodel, "axis") else jmodel.extract().axis
+
+
 def _joint_axis(jmodel, name: str, where: str) -> tuple[str, np.ndarray]:
     short = jmodel.shortname()
     if short in _REVOLUTE:
@@ -224,9 +229,9 @@ def _joint_axis(jmodel, name: str, where: str) -> tuple[str, np.ndarray]:
     if short in _PRISMATIC:
         return "prismatic", np.array(_PRISMATIC[short], float)
     if short in ("JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"):
-        return "revolute", _snap(np.asarray(jmodel.axis, float))
+        return "revolute", _snap(np.asarray(_unaligned_axis(jmodel), float))
     if short == "JointModelPrismaticUnaligned":
-        return "prismatic", _snap(np.asarray(jmodel.axis, float))
+        return "prismatic", _snap(np.asarray(_unaligned_axis(jmodel), float))
     raise ConfigError(f"{where}: joint '{name}': unsupported joint type {short.replace('JointModel', '')}")
 
 

@@ -33,7 +33,8 @@ def derive(config_path, *, out=None, backend: str = "casadi", real: str = "doubl
         derived = build_terms_sympy(tree, config)
     else:
         derived = build_terms(tree, config.planar)
-    dest = Path(out) if out is not None else default_out(config.name)
+    # The SymPy folder defaults to generated/<name>_sympy/, next to (not over) the CasADi one.
+    dest = Path(out) if out is not None else default_out(config.name + ("_sympy" if backend == "sympy" else ""))
     gen = Generator(config, tree, derived, real=FLOAT if real == "float" else DOUBLE, backend=backend, dest=dest)
     files = gen.render()
     gen.last_manifest = json.loads(files["MANIFEST.json"])
@@ -41,5 +42,12 @@ def derive(config_path, *, out=None, backend: str = "casadi", real: str = "doubl
     if latex:
         from .sympy_backend import latex_markdown
 
-        gen.latex = (Path(latex), latex_markdown(derived, tree, config))
+        from .cli import REPO
+
+        def shown(path: Path) -> str:
+            path = Path(path).resolve()
+            return path.relative_to(REPO).as_posix() if path.is_relative_to(REPO) else path.name
+
+        command = f"ifpc derive {shown(config.path)} --backend sympy --latex {shown(latex)}"
+        gen.latex = (Path(latex), latex_markdown(derived, tree, config, command))
     return gen, files

@@ -90,17 +90,19 @@ class Inertia:
         six distinct entries of the symmetric I_O are computed.
         """
         c = p + ca.mtimes(R, const(com))
+        h = mass * c
         A = ca.mtimes(R, const(inertia_c))
         I = ca.SX(3, 3)
+        hc = ca.dot(h, c)
         for i in range(3):
             for j in range(i, 3):
-                # (R I_c R^T)_ij + m (|c|^2 delta_ij - c_i c_j)
-                v = ca.dot(A[i, :].T, R[j, :].T) - mass * c[i] * c[j]
+                # (R I_c R^T)_ij + m |c|^2 delta_ij - m c_i c_j, with m c = h
+                v = ca.dot(A[i, :].T, R[j, :].T) - h[i] * c[j]
                 if i == j:
-                    v = v + mass * ca.sumsqr(c)
+                    v = v + hc
                 I[i, j] = v
                 I[j, i] = v
-        return Inertia(ca.SX(mass), mass * c, I)
+        return Inertia(ca.SX(mass), h, I)
 
     def __add__(self, other: "Inertia") -> "Inertia":
         return Inertia(self.m + other.m, self.h + other.h, self.I + other.I)

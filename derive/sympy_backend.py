@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
-from sympy.printing.precedence import PRECEDENCE, precedence
+from sympy.printing.precedence import PRECEDENCE
 
 from .config import ConfigError, RobotConfig
 from .emit import Body as CBody
@@ -38,9 +38,12 @@ from .emit import Real, Target
 from .model import Pose, Tree
 from .specs import G0, Derived, model_terms
 
-# Bounds of this backend. The closed form of a planar chain grows with the square of its
-# depth in terms and the derivation roughly with its fourth power: past these, use CasADi.
-MAX_JOINTS = 12
+# Bounds of this backend. The expanded kinetic energy of a body d joints away from the
+# support foot has about d^4 terms before reduction, and the derivation time follows their
+# sum over the bodies: hrp2_sagittal 2275 (about 6 s), a serial chain of 10 links 25333
+# (about 40 s), of 12 links 60710 (over two minutes). Past MAX_COST the derivation is refused
+# up front; TIME_BUDGET stops one that runs longer anyway (a slow or loaded machine).
+MAX_COST = 30000
 TIME_BUDGET = 120.0  # seconds for one derivation
 _TOL = 1e-12
 
@@ -61,7 +64,7 @@ class _Clock:
 
     def check(self, stage: str) -> None:
         if time.perf_counter() - self.t0 > self.budget:
-            raise _too_large(self.where, f"the SymPy derivation took longer than its {self.budget:g} s budget ({stage})")
+            raise _too_large(self.where, f"the SymPy derivation took longer than its {self.budget:g} s budget (stopped after {stage})")
 
 
 # ------------------------------------------------------------------ numbers ----
@@ -238,8 +241,25 @@ def _product_to_sum(factors: list) -> list[tuple[sp.Expr, sp.Expr]]:
     return out
 
 
+def _is_reduced(expr) -> bool:
+    """True for a sum of products with no sum inside and at most one (unsquared) sine or cosine each."""
+    for term in sp.Add.make_args(expr):
+        trig = 0
+        for f in sp.Mul.make_args(term):
+            base, e = f.as_base_exp()
+            if isinstance(base, sp.Add):
+                return False
+            if _is_trig(base):
+                trig += int(e) if e.is_Integer else 2
+        if trig > 1:
+            return False
+    return True
+
+
 def trig_reduce(expr) -> sp.Expr:
     """Expand and rewrite every product of sines and cosines as a sum of single ones (exact)."""
+    if _is_reduced(expr):
+        return expr
     terms = []
     for term in sp.Add.make_args(sp.expand(expr)):
         coeff, facs = term.as_coeff_mul()
@@ -256,10 +276,6 @@ def trig_reduce(expr) -> sp.Expr:
         r = coeff * sp.Mul(*rest)
         terms.extend(c * r * g for c, g in _product_to_sum(trig))
     return sp.Add(*terms)
-
-
-def _trig_atoms(expr) -> list:
-    return sorted(expr.atoms(sp.sin, sp.cos), key=sp.default_sort_key)
 
 
 def _float(x) -> sp.Expr:
@@ -282,11 +298,39 @@ def _factor_floats(poly) -> sp.Expr:
     for f in factors:
         base, e = f.as_base_exp()
         if isinstance(base, sp.Add):
-            scale = max((abs(t.as_coeff_Mul()[0]) for t in base.args), key=lambda v: v)
+            scale = max(abs(t.as_coeff_Mul()[0]) for t in base.args)
             c *= scale ** e
             base = to_floats(sp.expand(base / scale))
         out.append(base ** e)
     return _float(c) * sp.Mul(*out)
+
+
+def trig_square(v) -> sp.Expr:
+    """trig_reduce(v**2) for a sum v of (sine or cosine) x polynomial terms, pair by pair (much faster)."""
+    groups: dict = {}
+    for term in sp.Add.make_args(sp.expand(v)):
+        trig, rest = _split_trig(term)
+        groups.setdefault(trig, []).append(rest)
+    items = sorted(((t, sp.Add(*r)) for t, r in groups.items()), key=lambda kv: sp.default_sort_key(kv[0]))
+    terms = []
+    for a, (t1, p1) in enumerate(items):
+        for b in range(a, len(items)):
+            t2, p2 = items[b]
+            prod = sp.Add.make_args(sp.expand(p1 * p2 * (1 if a == b else 2)))
+            for c, g in _product_to_sum([t for t in (t1, t2) if t != 1]):
+                terms.extend(c * g * x for x in prod)
+    return sp.Add(*terms)
+
+
+def _split_trig(term):
+    """(the single sine or cosine of a reduced term or 1, the rest of the term)."""
+    trig, rest = sp.S.One, []
+    for f in sp.Mul.make_args(term):
+        if _is_trig(f) and trig == 1:
+            trig = f
+        else:
+            rest.append(f)
+    return trig, sp.Mul(*rest)
 
 
 def compact(expr) -> sp.Expr:
@@ -294,12 +338,42 @@ def compact(expr) -> sp.Expr:
     expr = trig_reduce(expr)
     if expr == 0:
         return sp.S.Zero
-    groups = sp.collect(expr, _trig_atoms(expr), evaluate=False)
-    return sp.Add(*[(1 if f == 1 else f) * _factor_floats(v) for f, v in
+    groups: dict = {}
+    for term in sp.Add.make_args(expr):
+        trig, rest = _split_trig(term)
+        groups.setdefault(trig, []).append(rest)
+    return sp.Add(*[trig * _factor_floats(sp.Add(*rest)) for trig, rest in
                     sorted(groups.items(), key=lambda kv: sp.default_sort_key(kv[0]))])
 
 
 # ------------------------------------------------------------- Euler-Lagrange ----
+
+def diff_terms(expr, v) -> sp.Expr:
+    """d expr / d v for a sum of products (of powers, sines and cosines of linear arguments).
+
+    The same as sympy.diff, term by term by the product rule, without building Derivative
+    objects (several times faster on the Lagrangian's thousands of terms).
+    """
+    out = []
+    for term in sp.Add.make_args(expr):
+        if v not in term.free_symbols:
+            continue
+        c, facs = term.as_coeff_mul()
+        for k, f in enumerate(facs):
+            if v not in f.free_symbols:
+                continue
+            base, e = f.as_base_exp()
+            if base == v:
+                df = e * v ** (e - 1)
+            elif isinstance(f, sp.cos):
+                df = -sp.sin(f.args[0]) * sp.diff(f.args[0], v)
+            elif isinstance(f, sp.sin):
+                df = sp.cos(f.args[0]) * sp.diff(f.args[0], v)
+            else:
+                df = sp.diff(f, v)
+            out.append(c * df * sp.Mul(*facs[:k], *facs[k + 1:]))
+    return sp.Add(*out)
+
 
 @dataclass
 class Lagrangian:
@@ -345,26 +419,28 @@ def lagrangian(tree: Tree, *, where: str = "model", g0: float = G0, clock: _Cloc
     V = sp.S.Zero
     for b in planar_bodies(tree, theta, xi):
         vx, vz, w = rate(b.com[0]), rate(b.com[2]), rate(b.alpha)
-        T += trig_reduce(b.mass / 2 * (vx ** 2 + vz ** 2) + b.iyy / 2 * w ** 2)
+        T += sp.expand(b.mass / 2 * (trig_square(vx) + trig_square(vz)) + b.iyy / 2 * w ** 2)
         V += b.mass * g0e * b.com[2]
-        clock.check(f"kinetic energy of body '{b.name}'")
-    L = T - V
+        clock.check(f"the kinetic energy of body '{b.name}'")
 
-    # E_i = d/dt dL/d dq_i - dL/dq_i, with d/dt f(q, dq) = sum_k df/dq_k dq_k + df/d dq_k ddq_k.
+    # E_i = d/dt dL/d dq_i - dL/dq_i with L = T - V (V holds no rates), and
+    # d/dt f(q, dq) = sum_k df/dq_k dq_k + df/d dq_k ddq_k.
     # E is linear in ddq: D_ij = dE_i/d ddq_j is read off as the coefficient of ddq_j.
     E, acc, rest = [], [], []
     for i in range(m):
-        p = sp.diff(T, dq[i])
-        acc.append([sp.diff(p, dq[k]) for k in range(m)])
-        rest.append(sp.Add(*[sp.diff(p, q[k]) * dq[k] for k in range(m) if q[k] in p.free_symbols]) - sp.diff(L, q[i]))
+        p = diff_terms(T, dq[i])
+        acc.append([diff_terms(p, dq[k]) for k in range(m)])
+        rest.append(sp.Add(*[t * dq[k] for k in range(m) for t in sp.Add.make_args(diff_terms(p, q[k]))])
+                    - diff_terms(T, q[i]) + diff_terms(V, q[i]))
         E.append(rest[i] + sp.Add(*[a * dd for a, dd in zip(acc[i], ddq)]))
-        clock.check(f"Euler-Lagrange equation of {q[i]}")
+        clock.check(f"the Euler-Lagrange equation of {q[i]}")
 
     at_rest = {v: 0 for v in dq}
     sub = {v: 0 for v in list(xi) + list(dxi)}
-    D = sp.Matrix(m, m, lambda i, j: sp.expand(acc[i][j].xreplace(sub)))
-    g = sp.Matrix(m, 1, lambda i, j: sp.expand(rest[i].xreplace(at_rest).xreplace(sub)))
-    vC = sp.Matrix(m, 1, lambda i, j: sp.expand(rest[i].xreplace(sub)) - g[i])
+    # Every term is a product already: substituting rebuilds the sums and merges like terms.
+    D = sp.Matrix(m, m, lambda i, j: acc[i][j].xreplace(sub))
+    g = sp.Matrix(m, 1, lambda i, j: rest[i].xreplace(at_rest).xreplace(sub))
+    vC = sp.Matrix(m, 1, lambda i, j: rest[i].xreplace(sub) - g[i])
     clock.check("reading D, vC and g")
     bodies = planar_bodies(tree, theta)
     lag = Lagrangian(theta, dtheta, xi, dxi, T, V, E, D, vC, g, bodies, sp.Add(*[b.mass for b in bodies]))
@@ -398,25 +474,33 @@ def _jacobian(values, theta) -> sp.Matrix:
     return sp.Matrix(len(values), len(theta), lambda r, c: sp.diff(values[r], theta[c]))
 
 
+def derivation_cost(tree: Tree) -> int:
+    """The size estimate that MAX_COST bounds: the sum over bodies of (joints to the support foot)^4."""
+    return sum((len(tree.support_path(i)) - 1) ** 4 for i in range(len(tree.bodies)))
+
+
 def build_terms_sympy(tree: Tree, config: RobotConfig, *, g0: float = G0, budget: float = TIME_BUDGET,
-                      max_joints: int = MAX_JOINTS) -> Derived:
+                      max_cost: int = MAX_COST) -> Derived:
     """Every model term of a planar `tree`, derived by Euler-Lagrange in SymPy (same terms as build_terms)."""
     where = str(config.path)
     if not config.planar:
         raise ConfigError(f"{where}: key 'planar': --backend sympy derives sagittal models only "
                           f"(planar = true); use the default CasADi backend for 3D models")
-    n = len(tree.joints)
-    if n > max_joints:
-        raise _too_large(where, f"{n} joints: the Euler-Lagrange derivation in SymPy is bounded to {max_joints} joints")
     check_planar(tree, where)
+    cost = derivation_cost(tree)
+    if cost > max_cost:
+        depth = max(len(tree.support_path(i)) - 1 for i in range(len(tree.bodies)))
+        raise _too_large(where, f"{len(tree.joints)} joints, up to {depth} from the support foot: the Euler-Lagrange "
+                                f"derivation would take too long (size estimate {cost} > {max_cost})")
     clock = _Clock(budget, where)
     lag = lagrangian(tree, where=where, g0=g0, clock=clock)
     theta, dtheta = lag.theta, lag.dtheta
     bl = lag.blocks
 
     def out(M, stage):
-        clock.check(stage)
-        return sp.Matrix(M.shape[0], M.shape[1], lambda r, c: compact(M[r, c]))
+        M = sp.Matrix(M.shape[0], M.shape[1], lambda r, c: compact(M[r, c]))
+        clock.check(f"simplifying {stage}")
+        return M
 
     exprs = {
         "com": out(com_exact(lag), "com"),
@@ -458,6 +542,14 @@ class CPrinter(C99CodePrinter):
     def __init__(self, real: Real, names: dict):
         super().__init__({"strict": False})
         self.real, self.names = real, names
+
+    def _as_ordered_terms(self, expr, order=None):
+        """SymPy's order, but a sum starts with a term without a minus when it has one (a - b, not -b + a)."""
+        terms = list(super()._as_ordered_terms(expr, order=order))
+        for k, t in enumerate(terms):
+            if not t.could_extract_minus_sign():
+                return [terms[k]] + terms[:k] + terms[k + 1:]
+        return terms
 
     def _print_Symbol(self, expr):
         return self.names.get(expr) or super()._print_Symbol(expr)
@@ -506,29 +598,35 @@ class CPrinter(C99CodePrinter):
         locals()[f"_print_{_fn}"] = _print_Function
     del _fn
 
+    def count(self, expr, first: bool = True) -> int:
+        """Floating-point operations of `expr` as printed: + - * / and calls, unary minus on a non-literal.
 
-def count_ops(expr, in_add: bool = False) -> int:
-    """Floating-point operations of `expr` as CPrinter prints it (a negation counts once, unless it is a subtraction)."""
-    if expr.is_Atom:
-        return 0
-    if isinstance(expr, sp.Add):
-        return len(expr.args) - 1 + sum(count_ops(a, True) for a in expr.args)
-    if isinstance(expr, sp.Mul):
-        c, rest = expr.as_coeff_mul()
-        ops = len(rest) - 1 + sum(count_ops(a) for a in rest)
-        if c == -1:
-            ops += 0 if in_add else 1
-        elif c != 1:
-            ops += 1 + (0 if c > 0 or in_add else 1)
-        return ops
-    if isinstance(expr, sp.Pow):
-        base, e = expr.args
-        if e.is_Integer and 0 < e <= 8:
-            return int(e) - 1 + count_ops(base)
-        if e.is_Integer and -8 <= e < 0:
-            return -int(e) + count_ops(base)
-        return 1 + count_ops(base) + count_ops(e)
-    return 1 + sum(count_ops(a) for a in expr.args)
+        `first` is False for a term printed after another in a sum (its minus is the subtraction).
+        """
+        if expr.is_Atom:
+            return 0
+        if isinstance(expr, sp.Add):
+            terms = self._as_ordered_terms(expr, order=None)
+            return len(terms) - 1 + sum(self.count(t, k == 0) for k, t in enumerate(terms))
+        if isinstance(expr, sp.Mul):
+            c, rest = expr.as_coeff_mul()
+            den = [f for f in rest if f.as_base_exp()[1].is_Integer and f.as_base_exp()[1] < 0]
+            num = [f for f in rest if f not in den]
+            ops = max(len(num) - 1, 0) + len(den) + sum(self.count(f) for f in num)
+            ops += sum(self.count(f.as_base_exp()[0] ** -f.as_base_exp()[1]) for f in den)
+            if abs(c) != 1:
+                ops += 1 if num else 0          # the literal's product (its sign is the literal's)
+            elif c == -1 and first:
+                ops += 1                        # unary minus of a non-literal
+            return ops
+        if isinstance(expr, sp.Pow):
+            base, e = expr.args
+            if e.is_Integer and 0 < e <= 8:
+                return int(e) - 1 + int(e) * self.count(base)
+            if e.is_Integer and -8 <= e < 0:
+                return -int(e) + -int(e) * self.count(base)
+            return 1 + self.count(base) + self.count(e)
+        return 1 + sum(self.count(a) for a in expr.args)
 
 
 def emit_sympy(input_syms, input_names, exprs, targets: list[Target], real: Real) -> CBody:
@@ -549,15 +647,18 @@ def emit_sympy(input_syms, input_names, exprs, targets: list[Target], real: Real
     unknown = set().union(*(e.free_symbols for e in flat)) - set(names) if flat else set()
     if unknown:
         raise ValueError(f"free symbols {sorted(map(str, unknown))} are not inputs ({', '.join(input_names)})")
-    locals_ = sp.numbered_symbols("w")
-    reps, reduced = sp.cse(flat, symbols=locals_, order="canonical")
+    # The base of a power is printed repeatedly (x * x): pass every compound base to cse once
+    # more on its own, so that it becomes a local.
+    bases = sorted({p.base for e in flat for p in e.atoms(sp.Pow) if not p.base.is_Atom}, key=sp.default_sort_key)
+    reps, reduced = sp.cse(flat + bases, symbols=sp.numbered_symbols("w"), order="canonical")
+    reduced = reduced[:len(flat)]
     printer = CPrinter(real, names)
     lines, decl_names, n_ops = [], [], 0
     for sym, value in reps:
         names[sym] = str(sym)
         decl_names.append(str(sym))
         lines.append(f"{sym} = {printer.doprint(value)};")
-        n_ops += count_ops(value)
+        n_ops += printer.count(value)
     used = set()
     for e in flat:
         used |= e.free_symbols
@@ -567,7 +668,7 @@ def emit_sympy(input_syms, input_names, exprs, targets: list[Target], real: Real
     for (k, r, c), value in zip(where, reduced):
         lvalue, _ = targets[k].lvalue(r, c)
         lines.append(f"{lvalue} = {printer.doprint(value)};")
-        n_ops += count_ops(value)
+        n_ops += printer.count(value)
     decls = [f"{real.ctype} " + ", ".join(decl_names[i:i + 12]) + ";" for i in range(0, len(decl_names), 12)]
     return CBody(decls, voids + lines, n_ops, len(decl_names))
 
@@ -579,7 +680,7 @@ def _latex_numbers(expr, digits: int = 6):
     return expr.xreplace(reps)
 
 
-def latex_markdown(derived: Derived, tree: Tree, config: RobotConfig) -> str:
+def latex_markdown(derived: Derived, tree: Tree, config: RobotConfig, command: str | None = None) -> str:
     """Markdown with the closed-form D21, vC2 and g2 of a planar model (from a SymPy Derived)."""
     terms = {t.name: t for t in derived.terms}
     n = len(tree.joints)
@@ -589,20 +690,34 @@ def latex_markdown(derived: Derived, tree: Tree, config: RobotConfig) -> str:
         sym_names[theta[i]] = rf"\theta_{{{i}}}"
         sym_names[dtheta[i]] = rf"\dot\theta_{{{i}}}"
 
-    def tex(e):
-        return sp.latex(_latex_numbers(e), symbol_names=sym_names, mul_symbol="dot")
+    def tex(lhs: str, e) -> str:
+        """One display equation, long sums broken over aligned lines (two terms a line)."""
+        e = _latex_numbers(e)
+        terms = e.as_ordered_terms() if isinstance(e, sp.Add) else [e]
+        parts = []
+        for k, t in enumerate(terms):
+            body = sp.latex(t, symbol_names=sym_names)
+            if k and not body.startswith("-"):
+                body = "+ " + body
+            elif body.startswith("-"):
+                body = "- " + body[1:].lstrip()
+            parts.append(body)
+        if len(parts) <= 2:
+            return f"$${lhs} = {' '.join(parts)}$$"
+        lines = [" ".join(parts[i:i + 2]) for i in range(0, len(parts), 2)]
+        return "$$\\begin{aligned}" + lhs + " = {}& " + " \\\\\n&\\quad ".join(lines) + "\\end{aligned}$$"
 
     bodies = planar_bodies(tree, theta)
     lines = [
         f"# Closed-form sagittal model of `{config.name}`",
         "",
-        f"Generated by `ifpc derive {Path(config.path).name} --backend sympy --latex` from "
+        f"Generated by `{command or 'ifpc derive CONFIG --backend sympy --latex PATH'}` from "
         f"`{config.model_path.name}`: the planar model derived literally by Euler-Lagrange "
         "(SymPy backend). Do not edit: regenerate it.",
         "",
         "## Symbols",
         "",
-        f"* Frame S: the support frame `{config.support_frame}` (RF), the inertial frame when the foot is flat "
+        f"* Frame S: the support frame `{config.support_frame}` (the paper's RF), the inertial frame when the foot is flat "
         "(xi_RF = dxi_RF = 0). The model is planar in the x-z plane of S; a pitch is a rotation about +y "
         "(a positive pitch turns e_z towards +x).",
         "* Generalized coordinates (eq. 11): q = (theta, x_RF, z_RF, phi_RF), the support body attached to the "
@@ -636,22 +751,22 @@ def latex_markdown(derived: Derived, tree: Tree, config: RobotConfig) -> str:
     d21 = terms["d21"].outputs[0].expr
     for r, row in enumerate(ROW_NAMES):
         for c in range(n):
-            lines += [f"$$D_{{21}}[\\mathrm{{{row}}}, {c}] = {tex(d21[r, c])}$$", ""]
+            lines += [tex(f"D_{{21}}[\\mathrm{{{row}}}, {c}]", d21[r, c]), ""]
     lines += ["## vC2 (eq. 14): the velocity part of dh_S/dt", ""]
     vc2 = terms["vc2"].outputs[0].expr
     for r, row in enumerate(ROW_NAMES):
-        lines += [f"$$vC_2[\\mathrm{{{row}}}] = {tex(vc2[r])}$$", ""]
+        lines += [tex(f"vC_2[\\mathrm{{{row}}}]", vc2[r]), ""]
     lines += ["## g2 (eq. 14)", "",
               "g2 = -Q^g_RF of eq. (2): (0, m_T g0, -m_T g0 x_G) in the rows (x, z, pitch).", ""]
     g2 = terms["g2"].outputs[0].expr
     for r, row in enumerate(ROW_NAMES):
-        lines += [f"$$g_2[\\mathrm{{{row}}}] = {tex(g2[r])}$$", ""]
+        lines += [tex(f"g_2[\\mathrm{{{row}}}]", g2[r]), ""]
     return "\n".join(lines).rstrip("\n") + "\n"
 
 
-def write_latex(derived: Derived, tree: Tree, config: RobotConfig, path) -> Path:
+def write_latex(derived: Derived, tree: Tree, config: RobotConfig, path, command: str | None = None) -> Path:
     """Write `latex_markdown` to `path`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(latex_markdown(derived, tree, config), encoding="utf-8")
+    path.write_text(latex_markdown(derived, tree, config, command), encoding="utf-8")
     return path

@@ -3,10 +3,15 @@
 The error of a term over all states is reported as the largest absolute difference and as
 that difference relative to the largest magnitude of the reference (norm-wise, so that
 entries that are zero in the reference do not divide by zero).
+
+A double folder must match to one tolerance (`--tol`, 1e-10). A float folder (`ifpc derive
+--real float`) is compared with the same double references, term by term against
+FLOAT_BUDGET (docs/float.md): its error is float rounding, not a derivation error.
 """
 
 from __future__ import annotations
 
+import fnmatch
 import hashlib
 import json
 import sys
@@ -16,6 +21,43 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigError, RobotConfig, load_config
+
+
+# Largest relative error (as Error.rel) a float build may have against Pinocchio in double, by
+# term name (fnmatch patterns; docs/float.md). Float rounding is u = 2^-24 = 6.0e-8 per operation,
+# theta and dtheta included (rounded to float on the way in). Worst errors measured over 7000
+# random states of each bundled robot (seeds 0-3):
+# * configuration terms (CoM, poses, Jacobians, D21, D11, g1, g2): 1.0e-6 (~17 u: a rounded joint
+#   angle times a lever arm, plus one rounding per body of the chain or of the inertia sum);
+# * velocity terms (h_S, vC2, vC1, J' dtheta, Q_RF with ddtheta): 4.2e-6 (~70 u: sums of signed
+#   dtheta_i dtheta_j products that partly cancel, relative to the largest entry).
+# Each budget is about 10x the worst measured error of its group, so a failure means something
+# other than float rounding changed.
+FLOAT_BUDGET: dict[str, float] = {
+    "mass": 1e-6,                        # the manifest's double total mass (the header's float macro is within u)
+    "com": 1e-5,
+    "d21": 1e-5,
+    "g2": 1e-5,
+    "mass_matrix": 1e-5,
+    "gravity": 1e-5,
+    "base_pose": 1e-5,
+    "base_pose.jac": 1e-5,
+    "extremity.*.pose": 1e-5,
+    "extremity.*.jac": 1e-5,
+    "momentum": 5e-5,
+    "vc2": 5e-5,
+    "bias": 5e-5,
+    "extremity.*.jdot_dtheta": 5e-5,
+    "Q_RF = D21 ddth + vC2 + g2": 5e-5,
+}
+
+
+def float_budget(term: str) -> float:
+    """The FLOAT_BUDGET entry of a term name (first matching pattern); KeyError if none matches."""
+    for pattern, tol in FLOAT_BUDGET.items():
+        if fnmatch.fnmatchcase(term, pattern):
+            return tol
+    raise KeyError(f"no float error budget for term {term!r}")
 
 
 @dataclass
@@ -49,20 +91,36 @@ class Report:
     tol: float
     errors: dict[str, Error] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    budget: bool = False  # True: each term has its own tolerance, float_budget(name), instead of tol
 
     def add(self, name: str, ours, ref) -> None:
         self.errors.setdefault(name, Error()).add(ours, ref)
 
+    def tol_of(self, name: str) -> float:
+        return float_budget(name) if self.budget else self.tol
+
     @property
     def ok(self) -> bool:
-        return not self.problems and all(e.rel <= self.tol for e in self.errors.values())
+        return not self.problems and all(e.rel <= self.tol_of(n) for n, e in self.errors.items())
 
     def table(self) -> str:
+        if self.budget:
+            return self._budget_table()
         lines = [f"{self.reference}: max rel error allowed {self.tol:.0e}",
                  f"  {'term':36s} {'max abs err':>12s} {'max rel err':>12s} {'states':>7s}  result"]
         for name, e in self.errors.items():
             verdict = "ok" if e.rel <= self.tol else "FAIL"
             lines.append(f"  {name:36s} {e.abs:12.3e} {e.rel:12.3e} {e.states:7d}  {verdict}")
+        lines.extend(f"  FAIL: {p}" for p in self.problems)
+        return "\n".join(lines)
+
+    def _budget_table(self) -> str:
+        lines = [f"{self.reference}: float build, max rel error allowed per term (FLOAT_BUDGET, docs/float.md)",
+                 f"  {'term':36s} {'max abs err':>12s} {'max rel err':>12s} {'budget':>8s} {'states':>7s}  result"]
+        for name, e in self.errors.items():
+            tol = self.tol_of(name)
+            verdict = "ok" if e.rel <= tol else "FAIL"
+            lines.append(f"  {name:36s} {e.abs:12.3e} {e.rel:12.3e} {tol:8.0e} {e.states:7d}  {verdict}")
         lines.extend(f"  FAIL: {p}" for p in self.problems)
         return "\n".join(lines)
 
@@ -84,8 +142,12 @@ def folder_config(folder: Path) -> tuple[dict, RobotConfig]:
     return manifest, config
 
 
-def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: float, progress=None) -> Report:
-    """Every term of the compiled folder against ifpc.derive.reference on seeded random states."""
+def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: float, progress=None,
+                    budget: bool = False) -> Report:
+    """Every term of the compiled folder against ifpc.derive.reference on seeded random states.
+
+    budget=True (float folders): each term against its FLOAT_BUDGET entry instead of tol.
+    """
     from .reference import PinocchioReference
 
     ref = PinocchioReference(
@@ -93,8 +155,8 @@ def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: flo
         support_frame=config.support_frame, support_offset=config.support_offset,
         base_frame=config.base_frame, extremities={e.name: e.frame for e in config.extremities},
         planar=config.planar)
-    rep = Report("Pinocchio (free-flyer model, support-foot constraint eliminated)", tol)
-    if abs(model.mass - ref.mass) > tol * ref.mass:
+    rep = Report("Pinocchio (free-flyer model, support-foot constraint eliminated)", tol, budget=budget)
+    if abs(model.mass - ref.mass) > rep.tol_of("mass") * ref.mass:
         rep.problems.append(f"mass {model.mass!r} != Pinocchio {ref.mass!r}")
     rep.add("mass", np.array([model.mass]), np.array([ref.mass]))
     rng = np.random.default_rng(seed)
@@ -127,8 +189,11 @@ def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: flo
     return rep
 
 
-def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float = 1e-9) -> Report:
-    """Total mass, CoM and D11 (foot held, armature removed) against MuJoCo's own model of the same file."""
+def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float = 1e-9, budget: bool = False) -> Report:
+    """Total mass, CoM and D11 (foot held, armature removed) against MuJoCo's own model of the same file.
+
+    budget=True (float folders): each term against its FLOAT_BUDGET entry instead of tol.
+    """
     from ifpc.sim.mjcheck import build_model, mujoco_terms
 
     from .reference import PinocchioReference
@@ -138,7 +203,7 @@ def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float 
         config.model_path, joint_names=model.joint_names, locked=config.locked,
         support_frame=config.support_frame, support_offset=config.support_offset,
         base_frame=config.base_frame, extremities={}, planar=config.planar)
-    rep = Report("MuJoCo (mj_fullM with the support foot held, armature removed)", tol)
+    rep = Report("MuJoCo (mj_fullM with the support foot held, armature removed)", tol, budget=budget)
     rng = np.random.default_rng(seed + 1)
     for _ in range(states):
         th, _, _ = ref.random_state(rng)
@@ -153,7 +218,10 @@ def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float 
 
 def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-10, mujoco: bool = True,
                   mujoco_states: int = 20, out=None) -> int:
-    """Run both checks on a folder and print their tables; 0 if every term is within tolerance."""
+    """Run both checks on a folder and print their tables; 0 if every term is within tolerance.
+
+    A float folder is checked against FLOAT_BUDGET, term by term (tol then applies to double folders only).
+    """
     from tqdm import tqdm
 
     from ifpc.runtime import load
@@ -164,13 +232,15 @@ def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-1
         raise ConfigError(f"--states: expected a positive number, got {states}")
     _, config = folder_config(folder)
     model = load(folder)
+    budget = getattr(model, "real", "double") == "float"
     with tqdm(total=states, desc=f"verify {model.name} vs Pinocchio", unit="state", file=sys.stderr,
               disable=None, leave=False) as bar:
-        reports = [check_pinocchio(model, config, states, seed, tol, progress=bar.update)]
+        reports = [check_pinocchio(model, config, states, seed, tol, progress=bar.update, budget=budget)]
     if mujoco:
-        reports.append(check_mujoco(model, config, min(states, mujoco_states), seed))
+        reports.append(check_mujoco(model, config, min(states, mujoco_states), seed, budget=budget))
     for rep in reports:
         print(rep.table(), file=out)
     ok = all(r.ok for r in reports)
-    print(f"{model.name}: {'PASS' if ok else 'FAIL'} ({states} random states, seed {seed})", file=out)
+    what = f"float build, {states} random states" if budget else f"{states} random states"
+    print(f"{model.name}: {'PASS' if ok else 'FAIL'} ({what}, seed {seed})", file=out)
     return 0 if ok else 1

@@ -62,9 +62,23 @@ def cmd_check_motion(args) -> int:
             print(f"  worst {labels[k] + where:<33} {val} {rep.UNITS[k]:<2} at t = {t:6.3f} s{note}")
     if args.csv:
         _write_csv(Path(args.csv), rep)
-    bad = rep.violations()
+    bad = [labels[k] + " violated" for k in rep.violations()]
+    if args.kinematics:
+        from .feasibility import check_reach
+
+        reach = check_reach(sc, model)
+        w = reach.worst()
+        lost = f" (lost the path at t = {reach.t[-1]:g} s)" if reach.t[-1] < sc.duration - 1e-9 else ""
+        print(f"  kinematics: inverse kinematics of {', '.join(reach.extremities) or 'no B-frame extremity'} "
+              f"from theta0{lost}")
+        print(f"  worst joint-limit margin{'':<14} {w['joint_margin'][0]:9.4f}    at t = {w['joint_margin'][1]:6.3f} s"
+              f"  ({w['joint_margin'][2]})")
+        print(f"  smallest Jacobian singular value{'':<6} {w['sigma_min'][0]:9.4f}    at t = {w['sigma_min'][1]:6.3f} s")
+        first = reach.first_violation()
+        if first is not None:
+            bad.append(f"joint limits or reach ({first[1]} at t = {first[0]:.3f} s)")
     if bad:
-        print(f"infeasible: {', '.join(labels[k] for k in bad)} violated")
+        print(f"infeasible: {'; '.join(bad)}")
         return 1
     print("feasible")
     return 0
@@ -92,5 +106,7 @@ def register(subparsers) -> None:
                    help="centre the CoM ellipse on the initial CoM (default: its top is the initial CoM)")
     c.add_argument("--dt", type=float, default=None, help="sampling period, s (default: the scenario's, 0.005)")
     c.add_argument("--folder", type=Path, default=None, help="generated folder (default: the scenario's committed one)")
+    c.add_argument("--kinematics", action="store_true",
+                   help="also follow the hand references by inverse kinematics: joint limits and singularities")
     c.add_argument("--csv", type=Path, default=None, help="write the margins over time to this CSV file")
     c.set_defaults(func=cmd_check_motion)

@@ -167,3 +167,126 @@ def planar_to_6d(Q3: np.ndarray) -> np.ndarray:
     out = np.zeros(Q3.shape[:-1] + (6,))
     out[..., list(PLANAR_ROWS)] = Q3
     return out
+
+
+# ----------------------------------------------------------------------------- kinematic reach
+def joint_limits(model) -> tuple[np.ndarray, np.ndarray]:
+    """(theta_min, theta_max) of a generated folder, from its header's <PREFIX>_THETA_MIN/MAX macros."""
+    import re
+
+    text = (model.folder / "include" / f"{model.name}.h").read_text()
+    out = []
+    for which in ("MIN", "MAX"):
+        m = re.search(rf"#define {model.name.upper()}_THETA_{which} \{{([^}}]*)\}}", text)
+        if m is None:
+            raise ValueError(f"{model.folder}: no {model.name.upper()}_THETA_{which} in the header")
+        out.append(np.array([float(x) for x in m.group(1).split(",")]))
+    return out[0], out[1]
+
+
+def _log3(R: np.ndarray) -> np.ndarray:
+    """w with R = exp([w]x), |w| < pi (the rotations here stay far from pi)."""
+    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    a = np.arccos(c)
+    w = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return w if a < 1e-9 else w * a / np.sin(a)
+
+
+@dataclass(frozen=True)
+class ReachReport:
+    """Inverse kinematics of the B-frame extremity references along the motion.
+
+    Per sample: joint_margin (rad or m) = the smallest distance of a chain joint to its limits
+    (negative: outside) and which joint; sigma_min = the smallest singular value of the stacked
+    extremity Jacobian (m/rad: near 0 = singular); residual = the pose error left (m, rad).
+    """
+
+    name: str
+    extremities: tuple[str, ...]
+    t: np.ndarray
+    joint_margin: np.ndarray
+    joint: np.ndarray
+    sigma_min: np.ndarray
+    residual: np.ndarray
+    tol: float = 1e-4
+
+    @property
+    def feasible(self) -> bool:
+        return bool(np.all(self.joint_margin >= 0.0) and np.all(self.residual <= self.tol))
+
+    def first_violation(self) -> tuple[float, str] | None:
+        """(time, joint) of the first sample outside the joint limits or off the task, or None."""
+        bad = np.flatnonzero((self.joint_margin < 0.0) | (self.residual > self.tol))
+        return None if bad.size == 0 else (float(self.t[bad[0]]), str(self.joint[bad[0]]))
+
+    def worst(self) -> dict[str, tuple[float, float, str]]:
+        """(value, time, joint) of the smallest joint margin, smallest sigma_min, largest residual,
+        up to the first violation (after it the solution is off the robot's path)."""
+        bad = np.flatnonzero((self.joint_margin < 0.0) | (self.residual > self.tol))
+        n = self.t.size if bad.size == 0 else bad[0] + 1
+        i, j, k = (int(np.argmin(self.joint_margin[:n])), int(np.argmin(self.sigma_min[:n])),
+                   int(np.argmax(self.residual[:n])))
+        return {"joint_margin": (float(self.joint_margin[i]), float(self.t[i]), str(self.joint[i])),
+                "sigma_min": (float(self.sigma_min[j]), float(self.t[j]), str(self.joint[j])),
+                "residual": (float(self.residual[k]), float(self.t[k]), str(self.joint[k]))}
+
+
+def check_reach(sc: Scenario, model, dt: float = 0.01, iterations: int = 6) -> ReachReport:
+    """Follow the scenario's B-frame extremity references by inverse kinematics over the union of
+    their chain joints (other joints at theta0), from theta0, one Newton solve per sample
+    (minimum norm, with a null-space step away from the joint limits for redundant chains).
+
+    For chains with as many joints as task rows (the sagittal HRP-2's hand) the solution is
+    the one any controller must follow; for redundant ones (Talos' arms) it shows that one
+    solution within the limits exists. Frame-"S" references (the swing foot) are not checked.
+    """
+    lo, hi = joint_limits(model)
+    names = tuple(n for n, p in sc.extremities.items() if p.frame == "B")
+    rows = list(PLANAR_ROWS) if model.planar else list(range(6))
+    joints = sorted({j for n in names for j in model.extremity_joints[n]})
+    col = {j: c for c, j in enumerate(joints)}
+    theta = np.array(sc.theta0, dtype=float)
+    zero = np.zeros(model.nj)
+    ts = sc.times(dt)
+    refs = sc.sample_many(ts)
+    mid, span = 0.5 * (lo + hi)[joints], (hi - lo)[joints]
+    out = {k: np.zeros(ts.size) for k in ("margin", "sigma", "res")}
+    worst_joint = np.empty(ts.size, dtype=object)
+
+    def stacked(th, ref):
+        Js, es = [], []
+        for n in names:
+            x = model.extremity(n, th, zero)
+            e = ref.extremities[n]
+            J = np.zeros((len(rows), len(joints)))
+            for c, j in enumerate(x.joints):
+                J[:, col[j]] = x.jac[:, c]
+            err6 = np.concatenate([e.pos - x.pose[:3, 3], _log3(e.rot @ x.pose[:3, :3].T)])
+            Js.append(J)
+            es.append(err6[rows])
+        return np.vstack(Js), np.concatenate(es)
+
+    for i, ref in enumerate(refs):
+        if names:
+            for it in range(iterations):
+                J, e = stacked(theta, ref)
+                Jp = np.linalg.pinv(J, rcond=1e-8)
+                q = theta[joints]
+                step = Jp @ e
+                if it < iterations - 2:  # the last two: plain Newton, to converge on the task
+                    away = -(q - mid) / span**2              # gradient of -sum ((q - mid) / span)^2 / 2
+                    step += (np.eye(len(joints)) - Jp @ J) @ (0.5 * away)
+                theta[joints] = q + step
+            J, e = stacked(theta, ref)
+            out["sigma"][i] = np.linalg.svd(J, compute_uv=False)[-1]
+            out["res"][i] = float(np.abs(e).max())
+            marg = np.minimum(theta - lo, hi - theta)[joints]
+            k = int(np.argmin(marg))
+            out["margin"][i], worst_joint[i] = marg[k], model.joint_names[joints[k]]
+            if out["res"][i] > 1e-2 or not np.all(np.isfinite(theta)):  # lost the path: stop here
+                n = i + 1
+                return ReachReport(sc.name, names, ts[:n], out["margin"][:n], worst_joint[:n], out["sigma"][:n],
+                                   out["res"][:n])
+        else:
+            out["margin"][i], out["sigma"][i], worst_joint[i] = np.inf, np.inf, ""
+    return ReachReport(sc.name, names, ts, out["margin"], worst_joint, out["sigma"], out["res"])

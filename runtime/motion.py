@@ -421,6 +421,10 @@ class Scenario:
         """Every reference at time t (s, in [0, duration + 1])."""
         return self.sample_many([float(t)])[0]
 
+    def reference(self, t: float, model, theta=None, dtheta=None, **base):
+        """The controller's Reference at time t (see `controller_reference`; posture = theta0)."""
+        return controller_reference(self.sample(t), model, theta, dtheta, posture=self.theta0, **base)
+
     def sample_many(self, ts) -> list[MotionRef]:
         """sample(t) for every t of ts, computed in one vectorised pass (precompute a whole run)."""
         ts = np.atleast_1d(np.asarray(ts, dtype=float))
@@ -469,6 +473,13 @@ def _robot_data(model, config, theta0):
     return rect, theta0
 
 
+def _need(model, scenario_name: str, names) -> None:
+    missing = [n for n in names if n not in model.extremity_names]
+    if missing:
+        raise ValueError(f"scenario '{scenario_name}' needs extremity '{missing[0]}', which robot {model.name} lacks "
+                         f"(has: {', '.join(model.extremity_names) or 'none'})")
+
+
 def _hand_plan(model, name, theta0, t_start, radius=0.05, period=1.5):
     pose = model.extremity(name, theta0, np.zeros(model.nj)).pose
     p0 = tuple(pose[:3, 3])
@@ -496,6 +507,9 @@ def paper(model, config=None, theta0=None, *, scale: float = 1.0, centred: bool 
     com = Constant(r0) + Ellipse(u=(0.025 * scale, 0.0, 0.0), v=(0.0, 0.0, 0.05 * scale), period=2.0, t0=0.0,
                                  ramp_in=2.0, t_stop=12.0, ramp_out=2.0, through_start=not centred)
     hands = {n: _hand_plan(model, n, theta0, 4.0) for n in model.extremity_names if "hand" in n}
+    if not hands:
+        raise ValueError(f"scenario 'paper' needs a hand extremity, which robot {model.name} lacks "
+                         f"(has: {', '.join(model.extremity_names) or 'none'})")
     return _common(model, "paper", 18.0, 0.005, com, hands, ((0.0, "single"),), sole, theta0,
                    description=f"HRP-2 sagittal: CoM ellipse x 2.5 cm, z 5 cm ({_where(centred)}), T 2 s, to rest by 12 s; "
                                "hands 5 cm circles, T 1.5 s, from 4 s",
@@ -504,6 +518,7 @@ def paper(model, config=None, theta0=None, *, scale: float = 1.0, centred: bool 
 
 def talos_one_foot(model, config=None, theta0=None, *, scale: float = 1.0, centred: bool = False) -> Scenario:
     """Talos: CoM over the right foot in double support, lift the left foot, ellipse and hand circles."""
+    _need(model, "talos-one-foot", ("right_hand", "left_hand", "left_foot"))
     sole, theta0 = _robot_data(model, config, theta0)
     zero = np.zeros(model.nj)
     r0 = np.asarray(model.com(theta0))
@@ -552,3 +567,87 @@ def scenario(name: str, model=None, config=None, theta0=None, *, scale: float = 
         from .load import load
         model = load(REPO / "generated" / folder)
     return builder(model, config, theta0, scale=scale, centred=centred)
+
+
+# ----------------------------------------------------------------------------- controller references
+def extremity_in_base(e: ExtremityRef, base_pose, base_twist=None, base_acc=None) -> ExtremityRef:
+    """An extremity reference expressed relative to B, in B axes (frame "B" refs are returned as is).
+
+    base_pose (4, 4): B in S; base_twist, base_acc (6,): (velocity of B's origin ; angular
+    velocity) and their derivatives, in S axes (default 0: a base at rest). With r = p - o_B:
+      p_B = R^T r,  v_B = R^T (dr - w x r),  a_B = R^T (ddr - dw x r - w x dr - w x (dr - w x r)),
+      R_B = R^T R_S, w_B = R^T (w_S - w), dw_B = R^T (dw_S - dw - w x (w_S - w)),
+    with dr = v - v_B0, ddr = a - a_B0: the time derivatives of the pose seen from B.
+    """
+    if e.frame == "B":
+        return e
+    T = np.asarray(base_pose, dtype=float)
+    R, o = T[:3, :3], T[:3, 3]
+    tw = np.zeros(6) if base_twist is None else np.asarray(base_twist, dtype=float)
+    ac = np.zeros(6) if base_acc is None else np.asarray(base_acc, dtype=float)
+    vo, w, ao, dw = tw[:3], tw[3:], ac[:3], ac[3:]
+    r = e.pos - o
+    dr = e.vel - vo
+    u = dr - np.cross(w, r)
+    ddr = e.acc - ao
+    wr = e.omega - w
+    return ExtremityRef(
+        e.name, "B", R.T @ r, R.T @ u,
+        R.T @ (ddr - np.cross(dw, r) - np.cross(w, dr) - np.cross(w, u)),
+        R.T @ e.rot, R.T @ wr, R.T @ (e.domega - dw - np.cross(w, wr)),
+    )
+
+
+def _six(x, planar: bool) -> np.ndarray | None:
+    """A twist given with nt rows (planar: x, z, pitch) as 6 rows."""
+    if x is None:
+        return None
+    x = np.asarray(x, dtype=float)
+    if planar and x.shape == (3,):
+        out = np.zeros(6)
+        out[list(PLANAR_ROWS)] = x
+        return out
+    return x
+
+
+def controller_reference(ref: MotionRef, model, theta=None, dtheta=None, *, base_pose=None, base_twist=None,
+                         base_acc=None, posture=None):
+    """The `ifpc.runtime.controller.Reference` of one tick from a MotionRef.
+
+    Q = ref.Q_inertial, iQ = ref.iQ, iiQ = ref.iiQ (integrals from t = 0: reset the controller
+    at t = 0); ext_pose / ext_vel / ext_acc in model.extremity_names order, in B, with nt rows
+    (vel ; omega) / (acc ; domega) (planar: x, z, pitch); posture = `posture` (e.g. Scenario.theta0).
+    Frame-"S" references (the swing foot) are expressed in B with the base pose and twist: the
+    measured ones if given (base_pose 4x4, base_twist in S axes, nt or 6 rows), else the
+    kinematic ones from theta, dtheta (model.base_pose); base_acc defaults to 0 (the
+    extremity PD absorbs it). Extremities without a reference hold nothing: they are required.
+    """
+    from .controller import Reference
+
+    nt, planar = model.nt, model.planar
+    missing = [n for n in model.extremity_names if n not in ref.extremities]
+    if missing:
+        raise KeyError(f"motion reference has no extremity '{missing[0]}' (has: {', '.join(ref.extremities)})")
+    needs_base = any(ref.extremities[n].frame != "B" for n in model.extremity_names)
+    if needs_base and (base_pose is None or base_twist is None):
+        if theta is None:
+            raise ValueError("an extremity reference is in S: give base_pose and base_twist, or theta and dtheta")
+        T, J = model.base_pose(theta)
+        base_pose = T if base_pose is None else base_pose
+        if base_twist is None:
+            base_twist = J @ np.asarray(dtheta if dtheta is not None else np.zeros(model.nj), dtype=float)
+    bt, ba = _six(base_twist, planar), _six(base_acc, planar)
+    rows = list(PLANAR_ROWS) if planar else list(range(6))
+    ne = len(model.extremity_names)
+    pose = np.zeros((ne, 4, 4))
+    vel = np.zeros((ne, nt))
+    acc = np.zeros((ne, nt))
+    for i, n in enumerate(model.extremity_names):
+        e = extremity_in_base(ref.extremities[n], base_pose, bt, ba) if needs_base else ref.extremities[n]
+        pose[i, :3, :3], pose[i, :3, 3], pose[i, 3, 3] = e.rot, e.pos, 1.0
+        vel[i] = e.twist[rows]
+        acc[i] = e.accel[rows]
+    if posture is None:
+        raise ValueError("posture: give the joint posture reference (e.g. Scenario.theta0)")
+    return Reference(Q=np.array(ref.Q_inertial), iQ=np.array(ref.iQ), iiQ=np.array(ref.iiQ), ext_pose=pose,
+                     ext_vel=vel, ext_acc=acc, posture=np.asarray(posture, dtype=float).copy(), phase=ref.phase)

@@ -8,6 +8,12 @@ command -v cc >/dev/null 2>&1 || need_apt+=(gcc)
 command -v g++ >/dev/null 2>&1 || need_apt+=(g++)
 command -v clang >/dev/null 2>&1 || need_apt+=(clang)
 command -v cmake >/dev/null 2>&1 || need_apt+=(cmake)
+# Cortex-M4F cross compiler and its C library (firmware/cross_compile.py, tests/firmware)
+if ! command -v arm-none-eabi-gcc >/dev/null 2>&1; then
+  need_apt+=(gcc-arm-none-eabi libnewlib-arm-none-eabi)
+elif [ ! -e /usr/include/newlib/math.h ]; then
+  need_apt+=(libnewlib-arm-none-eabi)
+fi
 if [ ${#need_apt[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ]; then
     echo "setup: installing ${need_apt[*]} (apt)"

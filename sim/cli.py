@@ -31,6 +31,8 @@ def cmd_sim(args) -> int:
         return _fail(f"--duration must be a positive number of seconds, got {args.duration}")
     if not (args.scale >= 0 and math.isfinite(args.scale)):
         return _fail(f"--scale must be a non-negative number, got {args.scale}")
+    if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
+        return _fail(f"--settle must be a non-negative number of seconds, got {args.settle}")
     if not (args.mu > 0 and math.isfinite(args.mu)):
         return _fail(f"--mu must be a positive number, got {args.mu}")
     try:
@@ -54,7 +56,9 @@ def register(subparsers) -> None:
     s.add_argument("--video", action="store_true", help="also write video.mp4 (offscreen rendering, needs imageio-ffmpeg)")
     s.add_argument("--mu", type=float, default=1.0, help="friction coefficient of floor and soles (default 1.0)")
     s.add_argument("--scale", type=float, default=1.0, help="factor on the CoM oscillation amplitudes (default 1.0)")
-    s.add_argument("--settle", type=float, default=0.5, help="seconds standing still before the controller starts (default 0.5)")
+    s.add_argument("--settle", type=float, default=None,
+                   help="seconds standing with the servos holding the posture before the controller starts "
+                        "(default: the scenario's, 0.5 s paper, 2 s talos-one-foot)")
     s.add_argument("--folder", type=Path, default=None, help="generated folder (default: the scenario's committed one)")
     s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     s.set_defaults(func=cmd_sim)

@@ -7,11 +7,29 @@
 
 Angle mode as on HRP-2: the policy gives joint angle references (and optionally
 their rates) every ``control_dt``; the physics runs at ``world.options.timestep``
-(0.5 ms by default) and between two control ticks each joint's local servo tracks
-``theta_ref + dtheta_ref (t - t_k)`` (``servo_interp="linear"``, the integrator's
-own prediction) or holds ``theta_ref`` (``"hold"``), with ``dtheta_ref`` as the
-velocity target of its PD (position actuator ``ctrl = target + kv/kp dtheta_ref``).
-The state is never written during a run.
+(0.5 ms by default).  The reference written at tick k is the position to reach at
+tick k + 1 (the controller integrates ``dtheta_k = dtheta_{k-1} + dt ddtheta_k``,
+``theta_k = theta_{k-1} + dt dtheta_k``); between two ticks each joint's local servo
+(a PD: position actuator with ``ctrl = target + kv/kp * velocity target``) tracks
+
+* ``servo_interp="accel"`` (default): the controller's own acceleration
+  ``(dtheta_k - dtheta_{k-1}) / dt`` held over the period, from where the target is
+  (position ``theta_{k-1} - dt/2 dtheta_{k-1}``, velocity ``dtheta_{k-1}`` when the
+  references are consistent; a smoothstep term absorbs any inconsistency, e.g. frozen
+  references with a nonzero rate, so the target never jumps): position and
+  velocity targets are continuous, the acceleration target is the controller's
+  ``ddtheta_k`` (so a servo that tracks well produces the wrench the controller
+  asked for, not a 200 Hz ripple), and the position target is the reference
+  delayed by half a period (the semi-implicit integration's theta_k belongs to the
+  end of the period, its velocity to the middle);
+* ``"hermite"``: the cubic through (theta_{k-1}, dtheta_{k-1}) and (theta_k, dtheta_k)
+  (continuous position and velocity, but an acceleration swinging between 4 and -2
+  times ddtheta_k within each period);
+* ``"linear"``: the line from theta_{k-1} to theta_k, velocity target dtheta_k;
+* ``"hold"``: theta_k held for the period (zero-order hold), velocity target dtheta_k.
+
+Without rates (``dtheta_ref=None``) the velocity target is the slope of the
+position references.  The state is never written during a run.
 
 A :class:`Sample` is what one tick measures: the joint state and base pose the
 controller is given (as a real robot's encoders and IMU would give them), the
@@ -67,6 +85,7 @@ class Sample:
     vel_B: dict               # extremity name -> (6,) (linear ; angular) velocity relative to B, B axes
     ncon: int
     fell: bool
+    theta_servo: np.ndarray | None = None  # (nj,) the servos' position targets now (what they hold)
 
 
 class Log:
@@ -144,9 +163,9 @@ class Harness:
     """Runs a policy on a :class:`World` at a fixed control period."""
 
     def __init__(self, world: World, *, control_dt: float = 0.005, frames: Mapping[str, str] | None = None,
-                 servo_interp: str = "linear", fall_height: float = 0.6, fall_tilt_deg: float = 45.0):
-        if servo_interp not in ("linear", "hold"):
-            raise ValueError(f"servo_interp must be 'linear' or 'hold', got {servo_interp!r}")
+                 servo_interp: str = "accel", fall_height: float = 0.6, fall_tilt_deg: float = 45.0):
+        if servo_interp not in ("accel", "hermite", "linear", "hold"):
+            raise ValueError(f"servo_interp must be 'accel', 'hermite', 'linear' or 'hold', got {servo_interp!r}")
         self.world = world
         self.control_dt = float(control_dt)
         ts = world.model.opt.timestep
@@ -157,9 +176,12 @@ class Harness:
         self.frames = {n: _frame_id(world.model, f) for n, f in (frames or {}).items()}
         self.fall_height = fall_height
         self.fall_tilt_deg = fall_tilt_deg
-        self._theta_ref = None
+        self._theta_ref = None      # reference of this period (to reach at its end)
         self._dtheta_ref = None
-        self._t_ref = 0.0
+        self._theta_prev = None     # reference of the previous period (the target now)
+        self._dtheta_prev = None
+        self._seg = None            # a segment was commanded since reset
+        self._seg_start = None      # (position, velocity) servo target at the start of the segment
         self.rf0 = None
         self.com0 = None
 
@@ -169,7 +191,10 @@ class Harness:
         self.world.place(theta0)
         self._theta_ref = np.asarray(theta0, dtype=float).copy()
         self._dtheta_ref = np.zeros_like(self._theta_ref)
-        self._t_ref = 0.0
+        self._theta_prev = self._theta_ref.copy()
+        self._dtheta_prev = self._dtheta_ref.copy()
+        self._seg = None
+        self._seg_start = (self._theta_ref.copy(), self._dtheta_ref.copy())
         d = self.world.data
         self.rf0 = d.site_xpos[self.world.support.site].copy()
         self.com0 = d.subtree_com[self.world.root_body].copy()
@@ -182,9 +207,9 @@ class Harness:
         w, m, d = self.world, self.world.model, self.world.data
         st = measure.state(w)
         rf = d.site_xpos[w.support.site].copy()
-        wrench = measure.contact_wrench(w, rf)
+        foot_w = measure.contact_wrenches(w, rf)
+        wrench = sum(foot_w.values(), np.zeros(6))
         wrench_ft = measure.ft_wrench(w, rf)
-        foot_w = {f.name: measure.contact_wrench(w, rf, [f]) for f in w.feet}
         R_s = d.site_xmat[w.support.site].reshape(3, 3).copy()
         feet = {f.name: measure.foot_pose(w, f) for f in w.feet}
         TB = st.base_pose
@@ -205,7 +230,7 @@ class Harness:
             frames_S[name] = T
             frames_B[name] = TBinv @ T
             mujoco.mj_objectVelocity(m, d, kind, i, buf, 0)  # (rot, lin) at the frame origin, world axes
-            v_lin = buf[3:] - vb[:3] - np.cross(vb[3:], T[:3, 3] - TB[:3, 3])
+            v_lin = buf[3:] - vb[:3] - measure.cross3(vb[3:], T[:3, 3] - TB[:3, 3])
             v_ang = buf[:3] - vb[3:]
             vel_B[name] = np.concatenate([TB[:3, :3].T @ v_lin, TB[:3, :3].T @ v_ang])
         tilt = measure.tilt_deg(R_s)
@@ -215,7 +240,8 @@ class Harness:
             t=float(d.time), state=st, wrench=wrench, wrench_ft=wrench_ft, foot_wrenches=foot_w,
             zmp=measure.zmp(wrench), zmp_ft=measure.zmp(wrench_ft), rf=rf, support_R=R_s, tilt_deg=tilt,
             slip=float(np.linalg.norm((rf - self.rf0)[:2])), feet=feet, frames_B=frames_B, frames_S=frames_S,
-            vel_B=vel_B, ncon=int(d.ncon), fell=fell)
+            vel_B=vel_B, ncon=int(d.ncon), fell=fell,
+            theta_servo=None if self._theta_ref is None else self.servo_targets(self.control_dt)[0].copy())
 
     # -- actuation --------------------------------------------------------------------
     def command(self, theta_ref, dtheta_ref=None) -> None:
@@ -225,21 +251,49 @@ class Harness:
             raise ValueError(f"theta_ref: expected shape ({self.world.nj},), got {theta_ref.shape}")
         if not np.all(np.isfinite(theta_ref)):
             raise FloatingPointError("theta_ref is not finite")
+        if self._seg is not None:  # where the servo target is now: the end of the last segment
+            self._seg_start = self.servo_targets(self.control_dt)
+        self._theta_prev, self._dtheta_prev = self._theta_ref, self._dtheta_ref
         self._theta_ref = theta_ref.copy()
-        self._dtheta_ref = (np.zeros_like(theta_ref) if dtheta_ref is None
-                            else np.asarray(dtheta_ref, dtype=float).copy())
-        self._t_ref = self.time
+        if dtheta_ref is None:
+            self._dtheta_ref = (self._theta_ref - self._theta_prev) / self.control_dt
+        else:
+            self._dtheta_ref = np.asarray(dtheta_ref, dtype=float).copy()
+        self._seg = True
+
+    def servo_targets(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """(position, velocity) servo targets at ``tau`` s into the current control period."""
+        p0, v0, p1, v1 = self._theta_prev, self._dtheta_prev, self._theta_ref, self._dtheta_ref
+        h = self.control_dt
+        if self.servo_interp == "hold":
+            return p1, v1
+        if self.servo_interp == "linear":
+            return p0 + (p1 - p0) * (tau / h), v1
+        if self.servo_interp == "accel":
+            # constant acceleration from where the target is, plus a smoothstep correction that
+            # lands on theta_k - h/2 dtheta_k (zero when the references are consistent)
+            ps, vs = self._seg_start
+            a = (v1 - vs) / h
+            end = p1 - 0.5 * h * v1
+            corr = end - (ps + vs * h + 0.5 * a * h * h)
+            s = tau / h
+            return (ps + vs * tau + 0.5 * a * tau * tau + corr * (3 * s * s - 2 * s**3),
+                    vs + a * tau + corr * (6 * s - 6 * s * s) / h)
+        s = tau / h
+        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+        pos = h00 * p0 + h10 * h * v0 + h01 * p1 + h11 * h * v1
+        vel = (d00 * p0 + d01 * p1) / h + d10 * v0 + d11 * v1
+        return pos, vel
 
     def advance(self) -> None:
         """Run the physics over one control period with the servos tracking the references."""
         w, m, d = self.world, self.world.model, self.world.data
         act, ratio = w.theta_act, w.kv / w.kp
-        for _ in range(self.substeps):
-            if self.servo_interp == "linear":
-                target = self._theta_ref + self._dtheta_ref * (d.time - self._t_ref)
-            else:
-                target = self._theta_ref
-            d.ctrl[act] = target + ratio * self._dtheta_ref
+        ts = m.opt.timestep
+        for j in range(self.substeps):
+            pos, vel = self.servo_targets((j + 1) * ts)
+            d.ctrl[act] = pos + ratio * vel
             mujoco.mj_step(m, d)
 
     # -- loop -------------------------------------------------------------------------
@@ -313,7 +367,8 @@ def default_columns(s: Sample, world: World) -> dict:
                    zmp_x=s.zmp[0], zmp_y=s.zmp[1], zmp_x_ft=s.zmp_ft[0], zmp_y_ft=s.zmp_ft[1])
         for name, fw in s.foot_wrenches.items():
             row[f"fz_{name}"] = fw[2]
-    row.update(foot_tilt_deg=s.tilt_deg, foot_slip=s.slip, ncon=s.ncon, fell=int(s.fell))
+    row.update(foot_tilt_deg=s.tilt_deg, foot_slip=s.slip, rf_x=s.rf[0], rf_y=s.rf[1], rf_z=s.rf[2],
+               ncon=s.ncon, fell=int(s.fell))
     return row
 
 

@@ -24,11 +24,16 @@ import numpy as np
 
 from ifpc.sim.convert import spatial_rotlin_to_linang
 
-__all__ = ["contact_wrench", "ft_wrench", "foot_ft_wrench", "zmp", "planar", "State", "state",
+__all__ = ["contact_wrench", "contact_wrenches", "ft_wrench", "foot_ft_wrench", "zmp", "planar", "State", "state",
            "foot_pose", "tilt_deg", "polygon_margin", "rect_corners", "convex_hull"]
 
 G0 = 9.81
 _PLANAR_ROWS = (0, 2, 4)  # x, z, pitch of a 6D vector
+
+
+def cross3(a, b) -> np.ndarray:
+    """a x b for 3-vectors (np.cross is slow for single vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def planar(v6) -> np.ndarray:
@@ -38,27 +43,25 @@ def planar(v6) -> np.ndarray:
 
 def _moved(f, t_about_p, p, ref):
     """Torque about ``ref`` of a wrench (f, t) given about ``p``."""
-    return t_about_p + np.cross(p - ref, f)
+    return t_about_p + cross3(p - ref, f)
 
 
-def contact_wrench(world, point=None, feet=None) -> np.ndarray:
-    """Ground wrench on the robot (6,) about ``point`` (default RF: the support site) in world = S axes.
-
-    Sums every active contact between the floor and the soles of ``feet`` (default all).
-    """
+def contact_wrenches(world, point=None) -> dict:
+    """Ground wrench (6,) under each foot (by foot name) from MuJoCo's contact forces, about ``point``
+    (default RF: the support site), world = S axes; one pass over the contacts."""
     m, d = world.model, world.data
     ref = d.site_xpos[world.support.site] if point is None else np.asarray(point, dtype=float)
-    geoms = {f.sole_geom for f in (world.feet if feet is None else feet)}
+    by_geom = {f.sole_geom: f.name for f in world.feet}
+    out = {f.name: np.zeros(6) for f in world.feet}
     floor = world.floor_geom
-    out = np.zeros(6)
     buf = np.zeros(6)
     for i in range(d.ncon):
         c = d.contact[i]
         g1, g2 = int(c.geom1), int(c.geom2)
-        if g1 == floor and g2 in geoms:
-            sign = 1.0   # the contact force acts on geom2 along +normal (geom1 -> geom2)
-        elif g2 == floor and g1 in geoms:
-            sign = -1.0
+        if g1 == floor and g2 in by_geom:
+            sign, foot = 1.0, by_geom[g2]   # the contact force acts on geom2 along +normal (geom1 -> geom2)
+        elif g2 == floor and g1 in by_geom:
+            sign, foot = -1.0, by_geom[g1]
         else:
             continue
         if c.efc_address < 0:
@@ -67,9 +70,20 @@ def contact_wrench(world, point=None, feet=None) -> np.ndarray:
         frame = c.frame.reshape(3, 3)  # rows: normal, tangent 1, tangent 2
         f = sign * (frame.T @ buf[:3])
         t = sign * (frame.T @ buf[3:])
-        out[:3] += f
-        out[3:] += _moved(f, t, c.pos, ref)
+        w = out[foot]
+        w[:3] += f
+        w[3:] += _moved(f, t, c.pos, ref)
     return out
+
+
+def contact_wrench(world, point=None, feet=None) -> np.ndarray:
+    """Ground wrench on the robot (6,) about ``point`` (default RF: the support site) in world = S axes.
+
+    Sums every active contact between the floor and the soles of ``feet`` (default all).
+    """
+    per = contact_wrenches(world, point)
+    names = [f.name for f in (world.feet if feet is None else feet)]
+    return sum((per[n] for n in names), np.zeros(6))
 
 
 def foot_ft_wrench(world, foot, point=None) -> np.ndarray:
@@ -89,7 +103,7 @@ def foot_ft_wrench(world, foot, point=None) -> np.ndarray:
     c = d.subtree_com[foot.ft_body]
     w_grav = np.array([0.0, 0.0, foot.subtree_mass * G0])  # minus the weight: m g e_z
     f = -f_par + w_grav
-    t = -_moved(f_par, t_par, p, ref) + np.cross(c - ref, w_grav)
+    t = -_moved(f_par, t_par, p, ref) + cross3(c - ref, w_grav)
     return np.concatenate([f, t])
 
 
@@ -147,7 +161,7 @@ def state(world) -> State:
     com = d.subtree_com[r].copy()
     vcom = d.subtree_linvel[r].copy()
     lin = world.mass * vcom
-    ang = np.cross(com, lin) + d.subtree_angmom[r]
+    ang = cross3(com, lin) + d.subtree_angmom[r]
     return State(theta, dtheta, T, spatial_rotlin_to_linang(v), com, vcom, np.concatenate([lin, ang]))
 
 

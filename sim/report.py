@@ -64,6 +64,8 @@ def plot_all(log, out: Path, *, hands=(), sole=None, polygons=None, marks=(), pl
         fig, ax = _fig(plt, title, ylabel)
         if f"{name}_ref" in log:
             ax.plot(t, scale * log[f"{name}_ref"], **_REF)
+        if f"{name}_cmd" in log:
+            ax.plot(t, scale * log[f"{name}_cmd"], color="0.55", lw=0.7, label="commanded (uF + g2)")
         ax.plot(t, scale * log[name], **_MEAS)
         if ft and ft in log:
             ax.plot(t, scale * log[ft], **_FT)
@@ -117,7 +119,7 @@ def plot_all(log, out: Path, *, hands=(), sole=None, polygons=None, marks=(), pl
             ax.axhline(v, color="0.5", ls="-.", lw=0.6)
         ax.text(t[-1], 3.5, "paper: 3.5 cm ", fontsize=7, color="0.4", ha="right", va="bottom")
         _marks(ax, marks)
-        ax.legend(fontsize=8, loc="lower left")
+        ax.legend(fontsize=8, loc="lower right")
         _save(fig, out, f"fig10_zmp_{ax_name}.png", files)
 
     # ZMP path in the ground plane with the support polygon (3D)

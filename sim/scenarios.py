@@ -16,7 +16,6 @@ this settling, and never written after).
 
 from __future__ import annotations
 
-import inspect
 import json
 import math
 import time
@@ -55,6 +54,7 @@ class SimSpec:
     windows: dict = field(default_factory=lambda: {"0-12 s": (0.0, 12.0), "12-18 s": (12.0, 18.0)})
     marks: tuple = ()
     servo: ServoParams = field(default_factory=ServoParams)
+    settle: float = 0.5                    # s standing with the servos holding the posture before t = 0
     notes: tuple[str, ...] = ()
 
 
@@ -70,6 +70,7 @@ SIM_SCENARIOS: dict[str, SimSpec] = {
         name="talos-one-foot", feet=("right_sole_link", "left_sole_link"), hands=("right_hand", "left_hand"),
         swing="left_foot", needs=("right_hand", "left_hand", "left_foot"), planar=False,
         marks=((2.0, "single support"), (3.0, "foot up, CoM ellipse"), (4.0, "hands start"), (12.0, "CoM at rest")),
+        settle=2.0,  # the left sole starts 0.3 mm above the floor: let the lateral sway of the drop die out
         servo=ServoParams(bandwidth_hz=20.0, damping_ratio=1.0,
                           armature=(("leg_*", 0.5), ("torso_*", 0.5), ("arm_*_[1-4]_joint", 0.2), ("*", 0.1))),
     ),
@@ -100,7 +101,8 @@ def _config_of(model):
     return load_config(path)
 
 
-def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, timestep: float = 0.0005):
+def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, timestep: float = 0.0005,
+            world_options: dict | None = None, posture: dict | None = None):
     """(spec, generated model, config, motion scenario, world, feasibility report), checked before simulating.
 
     Raises :class:`ScenarioError` (unknown scenario, missing frames) or
@@ -134,7 +136,10 @@ def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, time
         if spec.swing not in ext:
             raise ScenarioError(f"robot {model.name} has no extremity '{spec.swing}' that scenario '{name}' needs")
         feet[1] = ext[spec.swing]
-    theta0 = np.array([config.posture.get(n, 0.0) for n in model.joint_names])
+    unknown = sorted(set(posture or {}) - set(model.joint_names))
+    if unknown:
+        raise ScenarioError(f"posture override: no joint '{unknown[0]}' in {model.name}")
+    theta0 = np.array([{**config.posture, **(posture or {})}.get(n, 0.0) for n in model.joint_names])
     sc = scenario(name, model, config, theta0, scale=scale)
     rep = check_motion(sc, mu=mu)
     if not rep.feasible:
@@ -145,7 +150,8 @@ def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, time
         v, tv = worst[k]
         raise InfeasibleReference(f"infeasible reference for scenario '{name}': {what[k]} "
                                   f"(margin {v:.4g} {rep.UNITS[k]} at t = {tv:.3f} s); nothing simulated")
-    options = WorldOptions(timestep=timestep, mu=mu, feet=tuple(feet), servo=spec.servo)
+    options = WorldOptions(**{**dict(timestep=timestep, mu=mu, feet=tuple(feet), servo=spec.servo),
+                              **(world_options or {})})
     try:
         world = build_world(config, model.joint_names, options=options, posture=theta0)
     except FrameError as exc:
@@ -156,37 +162,98 @@ def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, time
 # ----------------------------------------------------------------------------- controller adapter
 
 
+def _planar_rows(v6):
+    return np.array([v6[0], v6[2], v6[4]])
+
+
+def _rel_to_base(e, base_pose, base_twist, base_acc=None):
+    """Pose (4x4), twist and acceleration (6,) relative to B in B axes of an extremity reference given in S.
+
+    ``base_acc`` (6,): the base's acceleration (linear at B's origin ; angular), S axes, as
+    estimated from the measured twist (default zero).
+    """
+    RB, pB = base_pose[:3, :3], base_pose[:3, 3]
+    vB, wB = base_twist[:3], base_twist[3:]
+    aB, alB = (np.zeros(3), np.zeros(3)) if base_acc is None else (base_acc[:3], base_acc[3:])
+    T = np.eye(4)
+    T[:3, :3] = RB.T @ e.rot
+    r = e.pos - pB
+    T[:3, 3] = RB.T @ r
+    v_rel_w = e.vel - vB - np.cross(wB, r)
+    w_rel_w = e.omega - wB
+    a_rel_w = e.acc - aB - np.cross(alB, r) - np.cross(wB, np.cross(wB, r)) - 2.0 * np.cross(wB, v_rel_w)
+    return (T, np.concatenate([RB.T @ v_rel_w, RB.T @ w_rel_w]),
+            np.concatenate([RB.T @ a_rel_w, RB.T @ (e.domega - alB - np.cross(wB, w_rel_w))]))
+
+
+def motion_to_reference(ref, ctrl, state, posture, base_acc=None):
+    """The controller's Reference (ifpc.runtime.controller) for one motion sample (ifpc.runtime.motion).
+
+    Extremity references given in S (the swing foot) are moved into B with the measured base pose
+    and twist (paper section 3.1: ^B xi = xi - xi_B, the hip pose from the sensors).
+    """
+    from ifpc.runtime.controller import Reference
+
+    ne, nt = ctrl.ne, ctrl.nt
+    poses = np.tile(np.eye(4), (ne, 1, 1))
+    vel = np.zeros((ne, nt))
+    acc = np.zeros((ne, nt))
+    for k, name in enumerate(ctrl.extremity_names):
+        e = ref.extremities.get(name)
+        if e is None:
+            continue
+        if e.frame == "B":
+            T = np.eye(4)
+            T[:3, :3] = e.rot
+            T[:3, 3] = e.pos
+            tw, ac = e.twist, e.accel
+        else:
+            T, tw, ac = _rel_to_base(e, state.base_pose, state.base_twist, base_acc)
+        poses[k] = T
+        vel[k] = _planar_rows(tw) if ctrl.planar else tw
+        acc[k] = _planar_rows(ac) if ctrl.planar else ac
+    return Reference(Q=np.asarray(ref.Q_inertial, float), iQ=np.asarray(ref.iQ, float), iiQ=np.asarray(ref.iiQ, float),
+                     ext_pose=poses, ext_vel=vel, ext_acc=acc, posture=np.asarray(posture, float), phase=ref.phase)
+
+
 class _ControllerPolicy:
     """Ticks the IFPC controller with the measured state and the motion reference; logs references."""
 
-    def __init__(self, ctrl, sc, world, spec, model, ext_frames):
+    def __init__(self, ctrl, sc, world, spec, model, refs, posture):
         self.ctrl, self.sc, self.world, self.spec, self.model = ctrl, sc, world, spec, model
-        self.ext_frames = ext_frames
+        self.refs = refs
+        self.posture = np.asarray(posture, float)
         self.prev_theta_ref = None
         self.prev_dref = None
+        self.prev_twist = None
+        self.first_error = None
+        self.base_acc_ff = True
         self.dt = sc.dt
         self.joints = {"t": [], "theta": [], "theta_ref": []}
-        params = inspect.signature(ctrl.tick).parameters
-        self._kw = set(params)
 
     def __call__(self, t, s):
-        sc = self.sc
-        tt = min(t, sc.duration + 0.999)
-        ref = sc.sample(tt)
+        k = min(int(round(t / self.dt)), len(self.refs) - 1)
+        ref = self.refs[k]
         st = s.state
-        kwargs = {}
-        if "base_pose" in self._kw:
-            kwargs["base_pose"] = st.base_pose
-        if "base_twist" in self._kw:
-            kwargs["base_twist"] = st.base_twist
-        if "t" in self._kw:
-            kwargs["t"] = t
-        out = self.ctrl.tick(st.theta, st.dtheta, ref, **kwargs)
-        theta_ref, dtheta_ref, Q_des, status = _unpack(out, self.model.nj)
-        if Q_des is None:
-            Q_des = ref.Q_RF
-        row = _ref_row(ref, Q_des, self.world.planar)
-        row["status"] = status
+        # base acceleration by differencing the measured base twist (world-frame linear velocity of B's origin)
+        base_acc = None
+        if self.prev_twist is not None:
+            base_acc = (st.base_twist - self.prev_twist) / self.dt
+        self.prev_twist = st.base_twist.copy()
+        cref = motion_to_reference(ref, self.ctrl, st, self.posture, base_acc if self.base_acc_ff else None)
+        res = self.ctrl.tick(st.theta, st.dtheta, cref, base_pose=st.base_pose)
+        theta_ref, dtheta_ref = res.theta_ref, res.dtheta_ref
+        if not res.ok:  # the controller kept its last references: hold them (no rate)
+            dtheta_ref = np.zeros_like(dtheta_ref)
+            if self.first_error is None:
+                self.first_error = (t, res.status.name)
+        row = _ref_row(ref, ref.Q_RF, self.world.planar)
+        _cmd_row(row, res.wrench, self.world.planar)
+        row["status"] = res.status.name
+        row["flags"] = int(res.flags)
+        for k, name in enumerate(self.ctrl.extremity_names):  # the controller's own pose errors (in B)
+            row[f"ctrl_err_{name}"] = float(np.linalg.norm(res.ext_err[k][:2 if self.world.planar else 3]))
+        row["ctrl_base_err"] = float(np.linalg.norm(res.base_err[:2 if self.world.planar else 3]))
         row["phase"] = ref.phase
         _extremity_rows(row, ref, s, self.spec, self.world.planar)
         # reference continuity (a jump at the double -> single switch would show here)
@@ -200,39 +267,15 @@ class _ControllerPolicy:
         self.joints["t"].append(t)
         self.joints["theta"].append(st.theta.copy())
         self.joints["theta_ref"].append(self.prev_theta_ref)
-        return Command(np.asarray(theta_ref, float), None if dtheta_ref is None else np.asarray(dtheta_ref, float),
-                       row=row)
+        return Command(theta_ref, dtheta_ref, row=row)
 
 
-def _unpack(out, nj):
-    """(theta_ref, dtheta_ref or None, Q_RF desired or None, status) from the controller's tick result."""
-    def get(obj, *names):
-        for n in names:
-            if isinstance(obj, dict) and n in obj:
-                return obj[n]
-            if hasattr(obj, n):
-                return getattr(obj, n)
-        return None
-
-    if isinstance(out, tuple) and not hasattr(out, "_fields"):
-        # (ddtheta_ref, theta_ref, Q_RF desired, status)
-        dd, th, q, stt = (list(out) + [None] * 4)[:4]
-        return np.asarray(th, float), None, None if q is None else np.asarray(q, float), _status(stt)
-    th = get(out, "theta_ref")
-    dth = get(out, "dtheta_ref")
-    q = get(out, "Q_RF_ref", "Q_RF_des", "Q_RF_desired", "Q_RF", "q_rf")
-    stt = get(out, "status")
-    return (np.asarray(th, float), None if dth is None else np.asarray(dth, float),
-            None if q is None else np.asarray(q, float), _status(stt))
-
-
-def _status(stt):
-    if stt is None:
-        return "ok"
-    if isinstance(stt, (int, np.integer)):
-        return int(stt)
-    name = getattr(stt, "name", None)
-    return name if name is not None else str(stt)
+def _cmd_row(row, W, planar):
+    W = np.asarray(W, float)
+    if planar:
+        row.update(fx_cmd=W[0], fz_cmd=W[1], ty_cmd=W[2])
+    else:
+        row.update(fx_cmd=W[0], fy_cmd=W[1], fz_cmd=W[2], tx_cmd=W[3], ty_cmd=W[4], tz_cmd=W[5])
 
 
 def _ref_row(ref, Q, planar):
@@ -276,22 +319,15 @@ def _extremity_rows(row, ref, s, spec, planar):
         row[f"{spec.swing}_err"] = float(np.linalg.norm(T[:3, 3] - e.pos))
 
 
-def _make_controller(model, sc, theta_meas, s0):
+def _make_controller(model, sc, s0):
+    """The IFPC controller of the generated folder, its references starting at the angles the
+    servos hold (``s0.theta_servo``; the measured ``s0.state.theta`` differ by the servos'
+    deflection under load, and starting the integrated references there would step the servo
+    targets: a ~250 N fz transient on the first tick of ``paper``)."""
     from ifpc.runtime.controller import Controller
 
     ctrl = Controller(model.folder, sc.dt)
-    params = inspect.signature(ctrl.reset).parameters
-    kwargs = {}
-    if "base_pose" in params:
-        kwargs["base_pose"] = s0.state.base_pose
-    if "scenario" in params:
-        kwargs["scenario"] = sc
-    if "dtheta" in params:
-        kwargs["dtheta"] = s0.state.dtheta
-    if len(params) == 0:
-        ctrl.reset()
-    else:
-        ctrl.reset(theta_meas, **kwargs)
+    ctrl.reset(s0.theta_servo, np.zeros_like(s0.theta_servo))
     return ctrl
 
 
@@ -299,14 +335,17 @@ def _make_controller(model, sc, theta_meas, s0):
 
 
 def run_scenario(name: str, out=None, *, duration: float | None = None, folder=None, mu: float = 1.0,
-                 scale: float = 1.0, video: bool = False, progress: bool = True, settle: float = 0.5,
-                 timestep: float = 0.0005, controller_factory=None, write: bool = True) -> RunResult:
+                 scale: float = 1.0, video: bool = False, progress: bool = True, settle: float | None = None,
+                 timestep: float = 0.0005, controller_factory=None, write: bool = True,
+                 world_options: dict | None = None, servo_interp: str = "accel",
+                 posture: dict | None = None) -> RunResult:
     """Run one scenario closed loop and write its outputs to ``out`` (see the module docstring)."""
     from ifpc.sim.metrics import compute_metrics, convergence_time
     from ifpc.sim.report import plot_all, summary_lines, write_report
 
     wall0 = time.perf_counter()
-    spec, model, config, sc, world, feas = prepare(name, folder=folder, mu=mu, scale=scale, timestep=timestep)
+    spec, model, config, sc, world, feas = prepare(name, folder=folder, mu=mu, scale=scale, timestep=timestep,
+                                                   world_options=world_options, posture=posture)
     T = sc.duration if duration is None else float(duration)
     if not (T > 0 and math.isfinite(T)):
         raise ScenarioError(f"--duration must be a positive number, got {duration}")
@@ -316,15 +355,17 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
         from ifpc.sim.video import VideoRecorder
         recorder = VideoRecorder(world, Path(out) / "video.mp4", control_dt=sc.dt)  # fails early and clearly
     ext_frames = {e.name: e.frame for e in config.extremities}
-    h = Harness(world, control_dt=sc.dt, frames=ext_frames)
+    h = Harness(world, control_dt=sc.dt, frames=ext_frames, servo_interp=servo_interp)
     h.reset(sc.theta0)
+    settle = spec.settle if settle is None else float(settle)
     if settle > 0:  # stand with the servos holding the posture: the contact reaches its static state
         from ifpc.sim.harness import posture_hold
         h.run(posture_hold(sc.theta0), settle, stop_on_fall=True)
-    s0 = h.sample()
     factory = controller_factory or _make_controller
-    ctrl = factory(model, sc, s0.state.theta.copy(), s0)
-    ctrl_policy = _ControllerPolicy(ctrl, sc, world, spec, model, ext_frames)
+    s0 = h.sample()  # the state at t = 0, with the servo targets
+    ctrl = factory(model, sc, s0)
+    refs = sc.sample_many(np.arange(int(round(T / sc.dt)) + 1) * sc.dt)
+    ctrl_policy = _ControllerPolicy(ctrl, sc, world, spec, model, refs, sc.theta0)
     policy = ctrl_policy
     if recorder is not None:
         def policy(t, s):
@@ -378,6 +419,8 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
                 if "ddtheta_ref_max" in log:
                     extra["switch_ddtheta_ref_max_near"] = float(np.nanmax(log["ddtheta_ref_max"][near]))
                     extra["switch_ddtheta_ref_max_around"] = float(np.nanmax(log["ddtheta_ref_max"][away]))
+    extra["controller_error_t"] = None if ctrl_policy.first_error is None else ctrl_policy.first_error[0]
+    extra["controller_error"] = None if ctrl_policy.first_error is None else ctrl_policy.first_error[1]
     extra["feasibility_peak_zmp_ref"] = feas.peak_zmp()[0]
     extra["settle"] = settle
     extra["timestep"] = world.model.opt.timestep
@@ -408,8 +451,12 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
                            swing=spec.swing)
         metrics["checks"] = [{"name": n, "pass": ok, "value": v} for n, ok, v in checks]
         (outp / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json_default))
+        extra_notes = []
+        if recorder is not None:
+            extra_notes.append(f"[video.mp4](video.mp4): {recorder.frames} frames at {recorder.fps} fps, offscreen "
+                               "(MuJoCo renderer), side view following the CoM.")
         write_report(outp, title=f"ifpc sim {name} ({model.name})", description=_description(sc, spec, T, world),
-                     metrics=metrics, figures=figures, notes=notes(name, metrics), checks=checks)
+                     metrics=metrics, figures=figures, notes=notes(name, metrics) + extra_notes, checks=checks)
     if progress:
         print("\n".join(summary_lines(f"ifpc sim {name}", metrics, checks, outp)))
     return RunResult(name, outp, log, metrics, checks, figures)
@@ -434,6 +481,9 @@ def evaluate(name: str, m: dict, T: float) -> list[tuple[str, bool, str]]:
     """The pass/fail checks of the issue for a run of ``T`` s."""
     checks = []
     checks.append(("did not fall", not m["fell"], f"fell = {m['fell']}"))
+    err_t = m.get("controller_error_t")
+    checks.append(("controller status OK or DAMPED throughout", err_t is None,
+                   "yes" if err_t is None else f"{m.get('controller_error')} from t = {err_t:.3f} s (references frozen)"))
     tilt = m["foot_tilt_max_deg"]["value"] or 0.0
     slip = m["foot_slip_max"]["value"] or 0.0
     marg = (m.get("zmp_margin_min") or {}).get("value")
@@ -448,6 +498,7 @@ def evaluate(name: str, m: dict, T: float) -> list[tuple[str, bool, str]]:
                            tc is not None and tc <= 2.0, "never" if tc is None else f"{tc:.2f} s"))
     elif name == "talos-one-foot":
         checks.append(("support foot tilt < 1 deg", tilt < 1.0, f"{tilt:.3f} deg"))
+        checks.append(("support foot does not slip: < 1 mm", slip < 1e-3, f"{slip * 1000:.3f} mm"))
         checks.append(("ZMP inside the support polygon with a margin (>= 1 cm)", marg is not None and marg >= 0.01,
                        "-" if marg is None else f"{marg * 100:.2f} cm"))
         if m.get("switch_dtheta_ref_max_near") is not None:
@@ -468,11 +519,23 @@ def notes(name: str, m: dict) -> list[str]:
     if name == "paper" and pr is not None:
         out.append(
             f"Peak desired |ZMP - RF| {pr * 100:.2f} cm, measured {pk * 100:.2f} cm, against the paper's 3.5 cm (Fig. 10). "
-            "With L_G = 0 the desired ZMP is x_zmp = x_G - z_G ddx_G / (g + ddz_G). For eq. 21's CoM ellipse "
-            "(x_G = 0.025 sin(pi t), z amplitude 5 cm, T = 2 s) at z_G ~ 0.81 m this is about "
-            "0.025 (1 + 0.81 pi^2 / 9.81) ~ 4.5 cm at full amplitude (up to ~4.7 cm with the ddz_G term), "
-            "so this reference cannot give the paper's 3.5 cm: the paper's robot presumably did not move its CoM "
-            "with the full amplitude of eq. 21 (or at another height); the paper does not say which.")
+            "With L_G = 0 the desired ZMP is x_zmp = x_G - z_G ddx_G / (g + ddz_G). For eq. 21's CoM motion "
+            "(x_G - x_G(0) = 0.025 sin(pi t), z amplitude 5 cm, T = 2 s) at z_G ~ 0.71-0.81 m this swings "
+            "0.025 (1 + z_G pi^2 / 9.81) ~ 4.3-4.5 cm about the initial CoM (a few mm from RF), up to ~4.7 cm "
+            "with the ddz_G term: this reference cannot give the paper's 3.5 cm. The paper's robot presumably moved "
+            "its CoM with less than eq. 21's amplitude (or lower); the paper does not say.")
+        out.append("The hands' convergence time is measured from t = 4 s with a 1 cm threshold. The motion "
+                   "generator ramps the circle in over [4, 5.5] s from the hands' current pose, so there is no "
+                   "initial error to converge from (the paper's Fig. 5 transient came from switching the PD on "
+                   "with an offset).")
     if name == "talos-one-foot":
         out.append("The desired ZMP is that of the total ground wrench (both feet in double support, 0-2 s).")
+    if m.get("controller_error_t") is not None:
+        out.append(f"The controller returned {m['controller_error']} from t = {m['controller_error_t']:.3f} s "
+                   "(measured theta outside the joint limits): from then on it keeps its last references, which "
+                   "the harness holds (zero rate), so the robot stands frozen; the tracking errors after that "
+                   "time measure the frozen references, not the controller.")
+    out.append("The support sole sinks ~0.46 mm into the compliant floor contact, so the measured CoM height is "
+               "~0.5 mm below the rigid-contact reference; 'slip' is the horizontal displacement of RF, mostly "
+               "the tangential compliance of MuJoCo's soft contact (it follows fx, no drift with the no-slip solver).")
     return out

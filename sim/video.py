@@ -38,7 +38,7 @@ def check_video(model: mujoco.MjModel, width: int = 640, height: int = 480):
 
     gl = sim.MUJOCO_GL_AT_IMPORT
     if gl is None:
-        gl = f"{os.environ.get('MUJOCO_GL', '(unset)')} set after MuJoCo was imported, so not in effect"
+        gl = "(unset when MuJoCo was imported)"
     try:
         renderer = mujoco.Renderer(model, height, width)
     except Exception as exc:  # noqa: BLE001 - any GL failure means: cannot render here
@@ -64,7 +64,7 @@ class VideoRecorder:
         self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.cam.azimuth = 90.0 if world.planar else 135.0  # side view of the sagittal plane
         self.cam.elevation = -10.0
-        self.cam.distance = 2.6 if world.planar else 3.2
+        self.cam.distance = 3.4 if world.planar else 3.6
         self.next_t = 0.0
         self.frames = 0
 
@@ -73,7 +73,7 @@ class VideoRecorder:
             return
         d = self.world.data
         com = d.subtree_com[self.world.root_body]
-        self.cam.lookat[:] = (com[0], com[1], 0.55 * com[2])
+        self.cam.lookat[:] = (com[0], com[1], 0.75 * com[2])
         self.renderer.update_scene(d, self.cam)
         frame = self.renderer.render()
         self.writer.send(np.ascontiguousarray(frame))

@@ -86,12 +86,19 @@ class WorldOptions:
     #: sole frames that get a box sole; the first is the support foot (default: the config's support frame)
     feet: tuple[str, ...] = ()
     sole_thickness: float = 0.02
-    #: contact softness (MuJoCo solref: time constant s, damping ratio) and impedance
+    #: contact softness (MuJoCo solref: time constant s, damping ratio) and impedance (solimp).
+    #: The impedance rises from 0 at zero penetration to 0.95 at 1 mm: the force of a contact
+    #: grows from zero as the sole sinks in (a compliant sole), so a lightly loaded sole edge
+    #: leaves and touches the floor without the force impulses a hard-at-contact impedance
+    #: (MuJoCo's default 0.9) gives when the edge's contact points appear and vanish.
     solref: tuple[float, float] = (0.004, 1.0)
-    solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
+    solimp: tuple[float, float, float, float, float] = (0.0, 0.95, 0.001, 0.5, 2.0)
     integrator: str = "implicitfast"
-    cone: str = "elliptic"
-    impratio: float = 10.0
+    #: pyramidal friction cone with MuJoCo's no-slip post-solver: soft contacts otherwise let a
+    #: loaded sole creep (~0.3 mm/s under 57 N with the elliptic cone; noslip has no effect on it)
+    cone: str = "pyramidal"
+    impratio: float = 1.0
+    noslip_iterations: int = 10
     servo: ServoParams = field(default_factory=ServoParams)
     #: add visual-only capsules between joints when the model has (almost) no visual geoms (URDF without meshes)
     visual_skeleton: bool = True
@@ -263,6 +270,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{options.integrator.upper()}")
     spec.option.cone = getattr(mujoco.mjtCone, f"mjCONE_{options.cone.upper()}")
     spec.option.impratio = options.impratio
+    spec.option.noslip_iterations = int(options.noslip_iterations)
     spec.option.gravity = [0.0, 0.0, -G0]
 
     # only soles collide

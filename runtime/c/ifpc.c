@@ -34,6 +34,7 @@ static const int rows6[NT] = {0, 1, 2, 3, 4, 5};
 
 /* -- small helpers ----------------------------------------------------------- */
 
+/* 1 if the n values are all finite. */
 static int all_finite(int n, const double *x) { return ifpc_la_all_finite(n, x); }
 
 /* c = a b for 4 x 4 homogeneous matrices. */
@@ -74,7 +75,7 @@ static int is_rigid(const double *t)
     if (fabs(t[12]) > 1e-6 || fabs(t[13]) > 1e-6 || fabs(t[14]) > 1e-6 || fabs(t[15] - 1.0) > 1e-6)
         return 0;
     for (i = 0; i < 3; ++i)
-        for (j = 0; j < 3; ++j) {
+        for (j = i; j < 3; ++j) {
             double s = 0.0;
             for (k = 0; k < 3; ++k)
                 s += t[k * 4 + i] * t[k * 4 + j];
@@ -109,7 +110,7 @@ void ifpc_gains_default(ifpc_gains_t *g)
     }
     g->rcond_support = 1e-3;
     g->rcond_ext = 2e-3;
-    g->limit_tol = 1e-3;
+    g->limit_tol = IFPC_LIMIT_TOL;
     g->integrate_measured = 0;
 }
 
@@ -258,7 +259,7 @@ int ifpc_reset(ifpc_state_t *st, const double *theta, const double *dtheta)
     if (!all_finite(NJ, theta) || !all_finite(NJ, dtheta))
         return IFPC_BAD_INPUT;
     for (j = 0; j < NJ; ++j)
-        if (theta[j] < theta_min[j] || theta[j] > theta_max[j])
+        if (theta[j] < theta_min[j] - IFPC_LIMIT_TOL || theta[j] > theta_max[j] + IFPC_LIMIT_TOL)
             return IFPC_OUT_OF_LIMITS;
     if (IFPC_TERMS(theta, dtheta, &st->terms) != 0 || !all_finite(NT, st->terms.momentum))
         return IFPC_NUMERIC;
@@ -341,15 +342,16 @@ static int fail(const ifpc_state_t *st, ifpc_out_t *out, int status)
     return status;
 }
 
+/* 1 if every gain is finite and the thresholds are in range. */
 static int gains_ok(const ifpc_gains_t *g)
 {
     int e;
     for (e = 0; e < NE1; ++e)
         if (!all_finite(NT, g->kP_v[e]) || !all_finite(NT, g->kP_p[e]))
             return 0;
-    return all_finite(NT, g->kF_v) && all_finite(NT, g->kF_p) && all_finite(NT, g->kF_i) && all_finite(NJ, g->kJ_v) && all_finite(NJ, g->kJ_p) && all_finite(NT, g->kC_p) &&
-           g->rcond_support >= 0.0 && g->rcond_support < 1.0 && g->rcond_ext >= 0.0 && g->rcond_ext < 1.0 &&
-           g->limit_tol >= 0.0 && g->limit_tol < HUGE_VAL;
+    return all_finite(NT, g->kF_v) && all_finite(NT, g->kF_p) && all_finite(NT, g->kF_i) && all_finite(NJ, g->kJ_v) &&
+           all_finite(NJ, g->kJ_p) && all_finite(NT, g->kC_p) && g->rcond_support >= 0.0 && g->rcond_support < 1.0 &&
+           g->rcond_ext >= 0.0 && g->rcond_ext < 1.0 && g->limit_tol >= 0.0 && g->limit_tol < HUGE_VAL;
 }
 
 /* Joint-space PD to the posture: ddtheta_j = kJ_p (posture_j - theta_j) - kJ_v dtheta_j. */
@@ -428,7 +430,7 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
 {
     const ifpc_terms_t *t;
     double dt, int_h[NT], iiq[NT], iii[NT], uf[NT], rhs[NT];
-    double dd[NJ];
+    double dd[NJ], contact[16] = {0};
     const double *th0, *dth0;
     int j, r, k, e, ph, switched, status = IFPC_OK;
     unsigned flags = 0;
@@ -445,17 +447,18 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
         return fail(st, out, IFPC_BAD_ARG);
 
     /* -- inputs ---------------------------------------------------------------- */
-    if (!all_finite(NJ, theta) || !all_finite(NJ, dtheta) || (base_pose && !all_finite(16, base_pose)) || !all_finite(NT, ref->Q) ||
-        !all_finite(NT, ref->iQ) || !all_finite(NT, ref->iiQ) || !all_finite(NJ, ref->posture))
+    if (!all_finite(NJ, theta) || !all_finite(NJ, dtheta) || (base_pose && !all_finite(16, base_pose)) ||
+        !all_finite(NT, ref->Q) || !all_finite(NT, ref->iQ) || !all_finite(NT, ref->iiQ) || !all_finite(NJ, ref->posture))
         return fail(st, out, IFPC_BAD_INPUT);
-    for (e = 0; e < NE; ++e)
-        if (!all_finite(16, ref->ext_pose[e]) || !all_finite(NT, ref->ext_vel[e]) || !all_finite(NT, ref->ext_acc[e]))
-            return fail(st, out, IFPC_BAD_INPUT);
     if (base_pose && !is_rigid(base_pose))
         return fail(st, out, IFPC_BAD_INPUT);
-    for (e = 0; e < NE; ++e)
-        if (!is_rigid(ref->ext_pose[e]))
+    for (e = 0; e < NE; ++e) {
+        if (ref->phase == IFPC_DOUBLE && e == st->second_foot)
+            continue; /* the second foot follows the closure: its reference is not read */
+        if (!all_finite(16, ref->ext_pose[e]) || !all_finite(NT, ref->ext_vel[e]) || !all_finite(NT, ref->ext_acc[e]) ||
+            !is_rigid(ref->ext_pose[e]))
             return fail(st, out, IFPC_BAD_INPUT);
+    }
     for (j = 0; j < NJ; ++j)
         if (theta[j] < theta_min[j] - g->limit_tol || theta[j] > theta_max[j] + g->limit_tol)
             return fail(st, out, IFPC_OUT_OF_LIMITS);
@@ -556,11 +559,10 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
             int f = st->second_foot;
             closure_matrix(t, f, cm);
             pose_mul(t->base_pose, t->ext_pose[f], foot_s);
-            if (switched)
-                for (k = 0; k < 16; ++k)
-                    st->foot_contact[k] = foot_s[k];
+            for (k = 0; k < 16; ++k)
+                contact[k] = switched ? foot_s[k] : st->foot_contact[k];
             /* drift correction: twist towards the contact pose, S axes, then rotated to B axes */
-            pose_error(switched ? foot_s : st->foot_contact, foot_s, e6);
+            pose_error(contact, foot_s, e6);
             for (k = 0; k < 6; ++k)
                 vc[k] = 0.0;
             for (r = 0; r < NT; ++r)
@@ -652,6 +654,9 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
         st->int_h[r] = int_h[r];
         st->iii_err[r] = iii[r];
     }
+    if (ph == IFPC_DOUBLE)
+        for (k = 0; k < 16; ++k)
+            st->foot_contact[k] = contact[k];
     st->phase = ph;
     st->ticks++;
     out->flags = flags;
@@ -750,6 +755,23 @@ int ifpc_layout(int which, int i, const char **name, size_t *offset, size_t *siz
         *offset = f[i].offset;
     if (size)
         *size = f[i].size;
+    return 0;
+}
+
+int ifpc_model_vector(int which, double *out)
+{
+    const double *src;
+    int j;
+    switch (which) {
+    case 0: src = theta_min; break;
+    case 1: src = theta_max; break;
+    case 2: src = posture_default; break;
+    default: return 1;
+    }
+    if (!out)
+        return 1;
+    for (j = 0; j < NJ; ++j)
+        out[j] = src[j];
     return 0;
 }
 

@@ -86,13 +86,16 @@ typedef IFPC_CAT(IFPC_PREFIX, _terms_t) ifpc_terms_t;
 typedef enum {
     IFPC_OK = 0,             /* references updated, D21 ddtheta + vC2 = uF holds */
     IFPC_DAMPED = 1,         /* D21_RF (or the double-support system) ill-conditioned: damped solution, uF only approximated */
-    IFPC_BAD_INPUT = -1,     /* NaN or Inf in theta, dtheta, base pose or references, or a reference pose that is not a rigid transform */
+    IFPC_BAD_INPUT = -1,     /* NaN or Inf in theta, dtheta, base pose or references, or a base / extremity pose that is not a rigid transform (1e-6) */
     IFPC_OUT_OF_LIMITS = -2, /* measured theta outside [THETA_MIN - limit_tol, THETA_MAX + limit_tol] */
     IFPC_BAD_ARG = -3,       /* NULL pointer, dt <= 0, invalid phase or gains, double support without a second foot */
     IFPC_NOT_READY = -4,     /* ifpc_init / ifpc_reset not called successfully */
     IFPC_NUMERIC = -5,       /* a solve failed or produced NaN/Inf despite finite inputs */
     IFPC_BAD_MODEL = -6      /* the generated model does not fit the controller (see ifpc_init) */
 } ifpc_status_t;
+
+/* Default tolerance on the measured joint limits (gains.limit_tol), also used by ifpc_reset, rad or m. */
+#define IFPC_LIMIT_TOL 1e-3
 
 /* Bits of ifpc_out_t.flags (informational, any status >= 0). */
 #define IFPC_FLAG_SUPPORT_DAMPED 1u /* the support-leg solve was damped (status IFPC_DAMPED) */
@@ -197,10 +200,10 @@ typedef struct {
 /* Fills g with the default gains: critically damped PDs at 10 rad/s, a triple pole at 5 rad/s for the force PID, rcond thresholds 1e-3 / 2e-3. */
 void ifpc_gains_default(ifpc_gains_t *g);
 
-/* Prepares st for period dt (s) and the given second foot (extremity index, or -1 for none): derives the support chain from base_jac, the extremity groups and the posture joints; returns IFPC_OK, IFPC_BAD_ARG or IFPC_BAD_MODEL. */
+/* Prepares st for period dt (0 < dt < 1 s) and the given second foot (extremity index, or -1 for none): derives the support chain from base_jac, the extremity groups and the posture joints; returns IFPC_OK, IFPC_BAD_ARG or IFPC_BAD_MODEL. */
 int ifpc_init(ifpc_state_t *st, double dt, int second_foot);
 
-/* Restarts the memory at the state theta[NJ], dtheta[NJ] (NULL: zero): references = state, integrals = 0, phase single; returns IFPC_OK or an error status. */
+/* Restarts the memory at the state theta[NJ], dtheta[NJ] (NULL: zero): references = state, integrals = 0, phase single; returns IFPC_OK, IFPC_BAD_INPUT (NaN/Inf), IFPC_OUT_OF_LIMITS (beyond IFPC_LIMIT_TOL), IFPC_NOT_READY or IFPC_BAD_ARG. */
 int ifpc_reset(ifpc_state_t *st, const double *theta, const double *dtheta);
 
 /* References that hold the last evaluated state: extremities at their current pose, zero momentum, iiQ = measured, posture = measured theta. */
@@ -221,6 +224,9 @@ size_t ifpc_sizeof(int which);
 
 /* Field i of public struct `which` (1 gains, 2 ref, 3 out): its name, byte offset and size; returns 0, or 1 past the last field. */
 int ifpc_layout(int which, int i, const char **name, size_t *offset, size_t *size);
+
+/* Copies a model vector compiled in to out[NJ]: 0 THETA_MIN, 1 THETA_MAX, 2 POSTURE; returns 0, or 1 for others. */
+int ifpc_model_vector(int which, double *out);
 
 /* Model dimensions compiled in: 0 NJ, 1 NT, 2 NE, 3 PLANAR; -1 for others. */
 int ifpc_dim(int which);

@@ -4,13 +4,15 @@
 #include "ifpc_linalg.h"
 
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 int ifpc_la_lu(int n, double *a, int *piv)
 {
     int i, j, k, singular = 0;
     for (k = 0; k < n; ++k) {
         int p = k;
-        double best = fabs(a[k * n + k]);
+        double best = fabs(a[k * n + k]), inv;
         for (i = k + 1; i < n; ++i) {
             double v = fabs(a[i * n + k]);
             if (v > best) {
@@ -30,12 +32,14 @@ int ifpc_la_lu(int n, double *a, int *piv)
             singular = 1;
             continue;
         }
+        inv = 1.0 / a[k * n + k];
         for (i = k + 1; i < n; ++i) {
-            double f = a[i * n + k] / a[k * n + k];
+            double f = a[i * n + k] * inv;
             a[i * n + k] = f;
             for (j = k + 1; j < n; ++j)
                 a[i * n + j] -= f * a[k * n + j];
         }
+        a[k * n + k] = inv; /* the diagonal keeps 1 / U_kk: the solves multiply */
     }
     return singular;
 }
@@ -52,24 +56,32 @@ void ifpc_la_lu_solve(int n, const double *lu, const int *piv, double *b, int tr
                 b[piv[i]] = t;
             }
         }
-        for (i = 0; i < n; ++i)
+        for (i = 0; i < n; ++i) {
+            double s = b[i];
             for (j = 0; j < i; ++j)
-                b[i] -= lu[i * n + j] * b[j];
+                s -= lu[i * n + j] * b[j];
+            b[i] = s;
+        }
         for (i = n - 1; i >= 0; --i) {
+            double s = b[i];
             for (j = i + 1; j < n; ++j)
-                b[i] -= lu[i * n + j] * b[j];
-            b[i] /= lu[i * n + i];
+                s -= lu[i * n + j] * b[j];
+            b[i] = s * lu[i * n + i];
         }
     } else {
         /* A^T = U^T L^T P: U^T z = b, L^T y = z, x = P^T y. */
         for (i = 0; i < n; ++i) {
+            double s = b[i];
             for (j = 0; j < i; ++j)
-                b[i] -= lu[j * n + i] * b[j];
-            b[i] /= lu[i * n + i];
+                s -= lu[j * n + i] * b[j];
+            b[i] = s * lu[i * n + i];
         }
-        for (i = n - 1; i >= 0; --i)
+        for (i = n - 1; i >= 0; --i) {
+            double s = b[i];
             for (j = i + 1; j < n; ++j)
-                b[i] -= lu[j * n + i] * b[j];
+                s -= lu[j * n + i] * b[j];
+            b[i] = s;
+        }
         for (i = n - 1; i >= 0; --i) {
             if (piv[i] != i) {
                 double t = b[i];
@@ -84,19 +96,19 @@ int ifpc_la_chol(int n, double *a)
 {
     int i, j, k;
     for (j = 0; j < n; ++j) {
-        double d = a[j * n + j];
+        double d = a[j * n + j], inv;
         for (k = 0; k < j; ++k)
             d -= a[j * n + k] * a[j * n + k];
         if (!(d > 0.0))
             return 1; /* also catches NaN */
-        d = sqrt(d);
-        a[j * n + j] = d;
+        inv = 1.0 / sqrt(d);
         for (i = j + 1; i < n; ++i) {
             double s = a[i * n + j];
             for (k = 0; k < j; ++k)
                 s -= a[i * n + k] * a[j * n + k];
-            a[i * n + j] = s / d;
+            a[i * n + j] = s * inv;
         }
+        a[j * n + j] = inv; /* the diagonal keeps 1 / L_jj: the solves multiply */
         for (i = 0; i < j; ++i)
             a[i * n + j] = 0.0; /* keep the upper triangle clean */
     }
@@ -107,14 +119,16 @@ void ifpc_la_chol_solve(int n, const double *l, double *b)
 {
     int i, j;
     for (i = 0; i < n; ++i) {
+        double s = b[i];
         for (j = 0; j < i; ++j)
-            b[i] -= l[i * n + j] * b[j];
-        b[i] /= l[i * n + i];
+            s -= l[i * n + j] * b[j];
+        b[i] = s * l[i * n + i];
     }
     for (i = n - 1; i >= 0; --i) {
+        double s = b[i];
         for (j = i + 1; j < n; ++j)
-            b[i] -= l[j * n + i] * b[j];
-        b[i] /= l[i * n + i];
+            s -= l[j * n + i] * b[j];
+        b[i] = s * l[i * n + i];
     }
 }
 
@@ -431,9 +445,21 @@ void ifpc_la_so3_log(const double *r, double *w)
 
 int ifpc_la_all_finite(int n, const double *x)
 {
-    int i;
-    for (i = 0; i < n; ++i)
-        if (!isfinite(x[i]))
-            return 0;
-    return 1;
+    /* A double is NaN or +-Inf exactly when its exponent bits are all ones. Integer tests,
+       four independent lanes (the compiler may not reorder a floating-point reduction). */
+    const uint64_t e = 0x7ff0000000000000ULL;
+    uint64_t u[4];
+    int i = 0, b0 = 0, b1 = 0, b2 = 0, b3 = 0;
+    for (; i + 4 <= n; i += 4) {
+        memcpy(u, &x[i], sizeof u);
+        b0 |= (u[0] & e) == e;
+        b1 |= (u[1] & e) == e;
+        b2 |= (u[2] & e) == e;
+        b3 |= (u[3] & e) == e;
+    }
+    for (; i < n; ++i) {
+        memcpy(u, &x[i], sizeof u[0]);
+        b0 |= (u[0] & e) == e;
+    }
+    return !(b0 | b1 | b2 | b3);
 }

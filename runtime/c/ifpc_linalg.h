@@ -29,13 +29,13 @@ typedef struct {
     int damped;     /* 1 when the damped least-squares branch was taken */
 } ifpc_la_info_t;
 
-/* LU factorisation with partial pivoting of the n x n matrix a, in place; piv[n] receives the row swaps; returns 0, or 1 if a pivot is exactly zero. */
+/* LU factorisation with partial pivoting of the n x n matrix a, in place (L below the diagonal, U above, 1 / U_kk on the diagonal); piv[n] receives the row swaps; returns 0, or 1 if a pivot is exactly zero. */
 int ifpc_la_lu(int n, double *a, int *piv);
 
 /* Solves A x = b (trans = 0) or A^T x = b (trans = 1) in place in b[n] with the factors of ifpc_la_lu. */
 void ifpc_la_lu_solve(int n, const double *lu, const int *piv, double *b, int trans);
 
-/* Cholesky factorisation A = L L^T of the symmetric n x n matrix a (lower triangle read), L written in place; returns 0, or 1 if A is not positive definite. */
+/* Cholesky factorisation A = L L^T of the symmetric n x n matrix a (lower triangle read), in place: L strictly below the diagonal, 1 / L_jj on it, 0 above; returns 0, or 1 if A is not positive definite. */
 int ifpc_la_chol(int n, double *a);
 
 /* Solves L L^T x = b in place in b[n] with the factor of ifpc_la_chol. */
@@ -72,7 +72,7 @@ void ifpc_la_gemv(int m, int n, const double *a, const double *x, double *y);
 /* Rotation logarithm: w[3] such that R = exp([w]x) for the 3 x 3 rotation r (row-major), |w| <= pi; robust near 0 and pi. */
 void ifpc_la_so3_log(const double *r, double *w);
 
-/* 1 if every one of the n values is finite (no NaN, no Inf), else 0. */
+/* 1 if every one of the n values is finite (no NaN, no Inf), else 0 (IEEE 754 binary64 doubles). */
 int ifpc_la_all_finite(int n, const double *x);
 
 #ifdef __cplusplus

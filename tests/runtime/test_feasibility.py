@@ -115,7 +115,8 @@ def test_bundled_scenarios_are_feasible(scenarios, name):
     assert rep.worst()["zmp_margin"][0] > 0.05
     if name == "paper":
         peak, _ = rep.peak_zmp((2.0, 10.0))
-        assert 0.044 < peak < 0.047   # ~4.5 cm, not Fig. 10's 3.5 cm
+        x0 = abs(scenarios[name].sample(0.0).com[0])   # the swing is about the initial CoM, 3 mm from RF
+        assert 0.044 < peak - x0 < 0.047   # ~4.5 cm, not Fig. 10's 3.5 cm
     else:
         assert set(rep.phase.tolist()) == {"single", "double"}
         assert rep.worst("single")["zmp_margin"][0] == pytest.approx(0.065, abs=1e-6)
@@ -151,3 +152,41 @@ def test_cli_bad_input(capsys, argv, msg):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and msg in err and err.startswith("ifpc: ")
+
+
+# ----------------------------------------------------------------------------- kinematic reach
+HIP_KNEE_ANKLE = [-0.453786, 0.872665, -0.418879]
+
+
+def test_joint_limits_from_the_header(compiled):
+    from ifpc.runtime.feasibility import joint_limits
+
+    lo, hi = joint_limits(compiled("hrp2_sagittal"))
+    np.testing.assert_allclose(lo, [-2.2, 0.0, -1.3, -0.5, -3.1, -2.4])
+    np.testing.assert_allclose(hi, [1.0, 2.6, 0.8, 1.3, 1.0, 0.1])
+
+
+def test_hand_circle_reach_depends_on_the_arm_posture(compiled):
+    """The sagittal hand chain (chest, shoulder, elbow) has as many joints as task rows, so its IK
+    is the path any controller follows. With the upper arm 15 deg forward it lies nearly along the
+    chest-shoulder link (near singular) and the 5 cm circle drives the chest past its -0.5 rad
+    limit at ~5.2 s; with the upper arm ~46 deg forward the circle stays 0.24 rad inside."""
+    from ifpc.runtime.feasibility import check_reach
+
+    m = compiled("hrp2_sagittal")
+    near_singular = check_reach(scenario("paper", m, theta0=np.array(HIP_KNEE_ANKLE + [0.0, -0.2618, -0.5236])), m)
+    assert not near_singular.feasible
+    t, joint = near_singular.first_violation()
+    assert joint == "chest" and 5.0 < t < 5.4
+    ok = check_reach(scenario("paper", m, theta0=np.array(HIP_KNEE_ANKLE + [0.0, -0.8, -0.5236])), m)
+    assert ok.feasible and ok.first_violation() is None
+    assert ok.worst()["joint_margin"][0] > 0.2
+    assert ok.worst()["residual"][0] < 1e-9
+
+
+def test_talos_hands_reachable(scenarios, compiled):
+    from ifpc.runtime.feasibility import check_reach
+
+    rep = check_reach(scenarios["talos-one-foot"], compiled("talos_rf"), dt=0.05)
+    assert rep.extremities == ("right_hand", "left_hand")
+    assert rep.feasible and rep.worst()["joint_margin"][0] > 0.1

@@ -183,11 +183,11 @@ def test_peak_zmp_paper(scenarios):
     """With L_G = 0 the 2.5 cm, 2 s, 0.81 m CoM swing puts the desired ZMP ~4.5 cm from RF (not Fig. 10's 3.5)."""
     sc = scenarios["paper"]
     ts = np.linspace(2.0, 10.0, 4001)
-    peak = max(abs(sc.sample(t).zmp[0]) for t in ts)
-    z0 = sc.sample(0.0).com[2]
-    expect = 0.025 * (1 + (z0 - 0.05) * np.pi**2 / G)   # at sin = 1, cos = 0
-    assert peak == pytest.approx(expect, rel=0.01)
-    assert 0.043 < peak < 0.047
+    peak = max(abs(r.zmp[0]) for r in sc.sample_many(ts))
+    x0, _, z0 = sc.sample(0.0).com
+    swing = 0.025 * (1 + (z0 - 0.05) * np.pi**2 / G)   # x_G - z_G ddx_G / g at sin = 1, cos = 0
+    assert 0.043 < swing < 0.047
+    assert peak == pytest.approx(abs(x0) + swing, rel=0.01)   # the swing is about the initial CoM
 
 
 # ----------------------------------------------------------------------------- talos-one-foot
@@ -330,3 +330,122 @@ def test_curves_compose():
     assert d.shape == (4, 2, 3)
     np.testing.assert_allclose(d[0, 0], [1, 2, 3])
     np.testing.assert_allclose(d[0, 1], [1 + math.sin(1.5 * math.pi), 2, 3 + math.cos(1.5 * math.pi)], atol=1e-15)
+
+
+# ----------------------------------------------------------------------------- controller references
+def _rot(axis, a):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+
+
+def test_extremity_in_base_matches_finite_differences():
+    """S -> B conversion: p_B(t) = R(t)^T (p(t) - o(t)) etc., differentiated numerically."""
+    from ifpc.runtime.motion import ExtremityRef, extremity_in_base
+
+    ax_b, ax_f = np.array([0.3, -0.5, 0.8]), np.array([-0.2, 0.9, 0.1])
+
+    def base(t):   # pose, twist (v_o ; w) and its derivative, in S axes
+        a, da, dda = 0.4 * np.sin(t), 0.4 * np.cos(t), -0.4 * np.sin(t)
+        o = np.array([0.1 * t, 0.2 * np.sin(2 * t), 1.0 + 0.05 * t**2])
+        vo = np.array([0.1, 0.4 * np.cos(2 * t), 0.1 * t])
+        ao = np.array([0.0, -0.8 * np.sin(2 * t), 0.1])
+        n = ax_b / np.linalg.norm(ax_b)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = _rot(ax_b, a), o
+        return T, np.concatenate([vo, da * n]), np.concatenate([ao, dda * n])
+
+    def foot(t):
+        b, db, ddb = 0.7 * t**2, 1.4 * t, 1.4
+        n = ax_f / np.linalg.norm(ax_f)
+        p = np.array([np.cos(t), 0.3 * t, np.sin(3 * t)])
+        v = np.array([-np.sin(t), 0.3, 3 * np.cos(3 * t)])
+        a = np.array([-np.cos(t), 0.0, -9 * np.sin(3 * t)])
+        return ExtremityRef("f", "S", p, v, a, _rot(ax_f, b), db * n, ddb * n)
+
+    def in_b(t):
+        T, tw, ac = base(t)
+        return extremity_in_base(foot(t), T, tw, ac)
+
+    t, h = 0.7, 1e-5
+    e, ep, em = in_b(t), in_b(t + h), in_b(t - h)
+    assert e.frame == "B"
+    np.testing.assert_allclose((ep.pos - em.pos) / (2 * h), e.vel, atol=1e-8)
+    np.testing.assert_allclose((ep.vel - em.vel) / (2 * h), e.acc, atol=1e-7)
+    dR = (ep.rot - em.rot) / (2 * h)
+    W = dR @ e.rot.T   # [w_B]x, the angular velocity of the frame relative to B, in B axes
+    np.testing.assert_allclose([W[2, 1], W[0, 2], W[1, 0]], e.omega, atol=1e-8)
+    np.testing.assert_allclose((ep.omega - em.omega) / (2 * h), e.domega, atol=1e-7)
+    T, _, _ = base(t)
+    np.testing.assert_allclose(T[:3, :3] @ e.pos + T[:3, 3], foot(t).pos, atol=1e-15)
+
+
+def test_swing_foot_in_base_agrees_with_the_model(compiled, scenarios):
+    """The left foot's S-frame state of a moving Talos, converted with the kinematic base twist,
+    equals what model.extremity says in B."""
+    from ifpc.runtime.motion import ExtremityRef, extremity_in_base
+
+    m = compiled("talos_rf")
+    rng = np.random.default_rng(3)
+    th = scenarios["talos-one-foot"].theta0 + 0.05 * rng.standard_normal(m.nj)
+    dth = 0.3 * rng.standard_normal(m.nj)
+
+    def foot_S(q):
+        B, _ = m.base_pose(q)
+        return B @ m.extremity("left_foot", q, np.zeros(m.nj)).pose
+
+    h = 1e-6
+    P, Pp, Pm = foot_S(th), foot_S(th + h * dth), foot_S(th - h * dth)
+    dP = (Pp - Pm) / (2 * h)
+    W = dP[:3, :3] @ P[:3, :3].T
+    e_S = ExtremityRef("left_foot", "S", P[:3, 3], dP[:3, 3], np.zeros(3), P[:3, :3], np.array([W[2, 1], W[0, 2], W[1, 0]]),
+                       np.zeros(3))
+    B, J = m.base_pose(th)
+    e_B = extremity_in_base(e_S, B, J @ dth)
+    x = m.extremity("left_foot", th, dth)
+    np.testing.assert_allclose(e_B.pos, x.pose[:3, 3], atol=1e-12)
+    np.testing.assert_allclose(e_B.rot, x.pose[:3, :3], atol=1e-12)
+    np.testing.assert_allclose(e_B.twist, x.jac @ dth[x.joints], atol=1e-7)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_controller_reference_layout(scenarios, compiled, name):
+    pytest.importorskip("ifpc.runtime.controller")
+    sc = scenarios[name]
+    m = compiled(SCENARIOS[name][1])
+    zero = np.zeros(m.nj)
+    ref = sc.reference(0.0, m, sc.theta0, zero)
+    mr = sc.sample(0.0)
+    assert ref.Q.shape == ref.iQ.shape == ref.iiQ.shape == (m.nt,)
+    assert ref.ext_pose.shape == (len(m.extremity_names), 4, 4)
+    assert ref.ext_vel.shape == ref.ext_acc.shape == (len(m.extremity_names), m.nt)
+    np.testing.assert_array_equal(ref.Q, mr.Q_inertial)
+    np.testing.assert_array_equal(ref.posture, sc.theta0)
+    assert ref.phase == mr.phase
+    for i, n in enumerate(m.extremity_names):   # at theta0 every reference is where the model is
+        np.testing.assert_allclose(ref.ext_pose[i], m.extremity(n, sc.theta0, zero).pose, atol=1e-12)
+    # a moving hand: the rows are (vel ; omega) in nt rows
+    r = sc.reference(7.0, m, sc.theta0, zero)
+    e = sc.sample(7.0).extremities[m.extremity_names[0]]
+    rows = [0, 2, 4] if m.planar else list(range(6))
+    np.testing.assert_allclose(r.ext_vel[0], e.twist[rows])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_controller_ticks_on_the_reference(scenarios, compiled, name):
+    """One second of open-loop ticks (the references integrated as the state): status OK, the
+    desired ground wrench is Q_RF_ref, the CoM follows within a millimetre."""
+    ctl_mod = pytest.importorskip("ifpc.runtime.controller")
+    sc = scenarios[name]
+    m = compiled(SCENARIOS[name][1])
+    ctl = ctl_mod.Controller(m.folder, sc.dt)
+    ctl.reset(sc.theta0)
+    th, dth = sc.theta0.copy(), np.zeros(m.nj)
+    for k in range(int(round(1.0 / sc.dt))):
+        t = k * sc.dt
+        res = ctl.tick(th, dth, sc.reference(t, m, th, dth))
+        assert res.ok, res.status
+        if k == 0:
+            np.testing.assert_allclose(res.wrench, sc.sample(0.0).Q_RF, atol=1e-6)
+        th, dth = res.theta_ref, res.dtheta_ref
+    assert np.linalg.norm(m.com(th) - sc.sample(1.0).com) < 1e-3
