@@ -98,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("folder", type=Path, help="a folder written by `ifpc derive`")
     v.add_argument("--states", type=int, default=200, help="random states (default 200)")
     v.add_argument("--seed", type=int, default=0)
-    v.add_argument("--tol", type=float, default=1e-10, help="max relative error (default 1e-10)")
+    v.add_argument("--tol", type=float, default=1e-10, help="max relative error of a double folder (default 1e-10); float folders use the per-term budget of docs/float.md")
     v.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo comparison")
     v.set_defaults(func=cmd_verify)
 

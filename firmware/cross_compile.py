@@ -140,6 +140,8 @@ def compile_one(src: Path, kind: str, include_dirs: list[Path], defines: list[st
     key = h.hexdigest()[:24]
     cached = cache_root() / key
     stem = src.stem
+    src = src.resolve()
+    include_dirs = [Path(d).resolve() for d in include_dirs]
     if not (cached / f"{stem}.o").is_file():
         cached.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{stem}-", dir=cached.parent))
@@ -528,15 +530,19 @@ def check_rules(objs: list[Obj], gen_src: list[Path], rt_src: list[Path], includ
     defined: set[str] = set()
     undefined: set[str] = set()
     for o in objs:
+        syms = nm(o.obj)
+        # file-local functions (static) may share a name with another object's: qualify them
+        local = {sym for t, sym, _ in syms if t == "t"}
+        q = lambda f: f"{f}@{o.source}" if f in local else f  # noqa: E731
         for fn, (size, qual) in read_su(o.su).items():
-            su[fn] = (size, qual)
+            su[q(fn)] = (size, qual)
             if qual != "static":
                 violations.append(f"vla: {o.source}: {fn} has a {qual} stack frame ({size} bytes): VLA or alloca")
         d, e = read_ci(o.ci)
-        defined |= d
+        defined |= {q(f) for f in d}
         for a, cs in e.items():
-            graph.setdefault(a, set()).update(cs)
-        for t, sym, _ in nm(o.obj):
+            graph.setdefault(q(a), set()).update(q(c) for c in cs)
+        for t, sym, _ in syms:
             if t == "U":
                 undefined.add(sym)
             if t in "DdBbCGgSs":
@@ -705,6 +711,10 @@ def build(robot: str, real: str, build_dir: Path, jobs: int) -> Build:
     for a, cs in graph.items():
         full_graph[a] = {c for c in cs if not c.startswith("__indirect_call")}
     lib_cycle = find_cycle(full_graph, set(full_graph) - defined)
+    # the disassembly estimate (used for the library) against -fstack-usage, on our own functions
+    compared = [(f, su[f][0], lib_frames[f]) for f in su if f in lib_frames]
+    estimator = {"compared": len(compared), "equal": sum(1 for _, a, e in compared if a == e),
+                 "under": [f for f, a, e in compared if e < a]}
     entries = [f"{name}_terms"] + (["ifpc_tick", "ifpc_init", "ifpc_reset"] if with_rt else [])
     b.stack = {"max_frame_generated": max(su[f][0] for f in su if f.startswith(name + "_"))}
     for e in entries:
@@ -713,6 +723,7 @@ def build(robot: str, real: str, build_dir: Path, jobs: int) -> Build:
         b.stack[e] = {"own": own, "own_path": own_path, "with_library": tot, "path": path}
     if lib_cycle:
         b.stack["library_cycle"] = lib_cycle
+    b.stack["estimator"] = estimator
     worst_entry = "ifpc_tick" if with_rt else f"{name}_terms"
     b.stack["worst"] = b.stack[worst_entry]["with_library"]
     ram = b.image["ram_static"] + b.stack["worst"]
@@ -772,8 +783,11 @@ def text_report(b: Build) -> str:
            f"({kb(b.image['ram_static'])}), + worst stack {b.stack['worst']} = {b.image['ram_total']} ({kb(b.image['ram_total'])})",
            f"  structs:   " + ", ".join(f"{k} {v}" for k, v in b.structs.items()),
            f"  stack:     largest generated frame {b.stack['max_frame_generated']} B"]
+    est = b.stack["estimator"]
+    out.append(f"             (disassembly estimate = -fstack-usage on {est['equal']} of {est['compared']} of our functions"
+               f"{', under on ' + ', '.join(est['under']) if est['under'] else ''})")
     for e, s in b.stack.items():
-        if isinstance(s, dict):
+        if isinstance(s, dict) and "own" in s:
             out.append(f"             {e}: {s['own']} B in our code, {s['with_library']} B with library calls ({' > '.join(s['path'])})")
     out.append(f"  loops:     {b.loops}")
     out.append(f"  external calls: {', '.join(b.checks['external_calls'])}")

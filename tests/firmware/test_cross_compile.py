@@ -68,6 +68,9 @@ def test_every_build_obeys_the_firmware_rules(report):
             assert set(b["checks"]["external_calls"]) <= {"sinf", "cosf", "sqrtf", "atan2f", "fabsf"}, key
         assert b["checks"]["fits_flash"] and b["checks"]["fits_ram"], key
         assert b["stack"]["worst"] > 0
+        # the disassembly estimate used for newlib's frames agrees with -fstack-usage on ours
+        est = b["stack"]["estimator"]
+        assert est["compared"] >= 1 and est["equal"] == est["compared"], (key, est)
 
 
 @pytest.mark.slow
