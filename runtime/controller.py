@@ -17,7 +17,7 @@ import ctypes
 import enum
 import hashlib
 import json
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -92,7 +92,9 @@ class Reference:
       ext_acc  (ne, nt)    its time derivative (acceleration of the origin ; angular acceleration).
                            The orientation error is log(R_ref R^T) in B axes.
     posture  (nj,)  joint posture reference: the target of the joints in no chain (head, ...)
-                    and of the null-space term of redundant chains, rad or m.
+                    and of the null-space term of redundant chains, rad or m (a planned one for
+                    demanding tasks: ifpc.runtime.motion.plan_posture). The null-space term also
+                    keeps chain joints out of their limits (Gains.kL_p, limit_band, limit_weight).
     phase    Phase.SINGLE or Phase.DOUBLE (or "single" / "double").
     """
 
@@ -121,6 +123,15 @@ class Gains:
     rcond_support, rcond_ext  rcond thresholds below which the solves are damped.
     limit_tol               tolerance on the measured joint limits.
     integrate_measured      integrate theta_ref from the measured state instead of the previous references.
+    kL_p, limit_band (nj,), limit_weight
+                            joint-limit avoidance in the null space of redundant extremity groups: inside the
+                            band of width limit_band (rad or m; 0 = off) next to a limit, a push kL_p (1/s^2)
+                            times the depth into the band, and a weight up to 1 + limit_weight in the
+                            minimum-norm inverse. None: the C defaults (bands of 10 % of each joint's range).
+    armature (nj,), inertia_weighted
+                            the minimum-norm inverse of redundant groups in the metric D11 + diag(armature)
+                            (least kinetic energy; armature: the joints' reflected rotor inertia, kg m^2)
+                            instead of the plain joint metric. None: the C defaults (0.1 kg m^2, True).
     """
 
     kF_v: np.ndarray
@@ -135,6 +146,11 @@ class Gains:
     rcond_ext: float
     limit_tol: float
     integrate_measured: bool = False
+    kL_p: np.ndarray | None = None
+    limit_band: np.ndarray | None = None
+    limit_weight: float | None = None
+    armature: np.ndarray | None = None
+    inertia_weighted: bool | None = None
 
     def copy(self) -> "Gains":
         return Gains(**{f.name: (np.array(getattr(self, f.name), dtype=float)
@@ -273,7 +289,9 @@ class Controller:
             _fields_ = [("kF_v", d * nt), ("kF_p", d * nt), ("kF_i", d * nt),
                         ("kP_v", (d * nt) * ne1), ("kP_p", (d * nt) * ne1),
                         ("kJ_v", d * nj), ("kJ_p", d * nj), ("kC_p", d * nt),
-                        ("rcond_support", d), ("rcond_ext", d), ("limit_tol", d), ("integrate_measured", ctypes.c_int)]
+                        ("rcond_support", d), ("rcond_ext", d), ("limit_tol", d), ("integrate_measured", ctypes.c_int),
+                        ("kL_p", d * nj), ("limit_band", d * nj), ("limit_weight", d), ("armature", d * nj),
+                        ("inertia_weighted", ctypes.c_int)]
 
         class RefT(ctypes.Structure):
             _fields_ = [("phase", ctypes.c_int), ("Q", d * nt), ("iQ", d * nt), ("iiQ", d * nt),
@@ -342,7 +360,8 @@ class Controller:
                      kP_v=a("kP_v").reshape(ne, self.nt)[: self.ne], kP_p=a("kP_p").reshape(ne, self.nt)[: self.ne],
                      kJ_v=a("kJ_v"), kJ_p=a("kJ_p"), kC_p=a("kC_p"),
                      rcond_support=g.rcond_support, rcond_ext=g.rcond_ext, limit_tol=g.limit_tol,
-                     integrate_measured=bool(g.integrate_measured))
+                     integrate_measured=bool(g.integrate_measured), kL_p=a("kL_p"), limit_band=a("limit_band"),
+                     limit_weight=g.limit_weight, armature=a("armature"), inertia_weighted=bool(g.inertia_weighted))
 
     @property
     def gains(self) -> Gains:
@@ -352,7 +371,12 @@ class Controller:
     @gains.setter
     def gains(self, g: Gains) -> None:
         v = self._views["gains"]
-        for n in ("kF_v", "kF_p", "kF_i", "kJ_v", "kJ_p", "kC_p"):
+        default = None
+        for n in ("kL_p", "limit_band", "limit_weight", "armature", "inertia_weighted"):
+            if getattr(g, n) is None:  # not given (e.g. gains recorded before these fields): the C default
+                default = default or self.default_gains()
+                g = replace(g, **{n: getattr(default, n)})
+        for n in ("kF_v", "kF_p", "kF_i", "kJ_v", "kJ_p", "kC_p", "kL_p", "limit_band", "armature"):
             v[n][...] = np.broadcast_to(np.asarray(getattr(g, n), dtype=float), v[n].shape)
         for n in ("kP_v", "kP_p"):
             v[n][: self.ne] = np.broadcast_to(np.asarray(getattr(g, n), dtype=float), (self.ne, self.nt))
@@ -360,6 +384,8 @@ class Controller:
         self._gains_c.rcond_ext = float(g.rcond_ext)
         self._gains_c.limit_tol = float(g.limit_tol)
         self._gains_c.integrate_measured = int(bool(g.integrate_measured))
+        self._gains_c.limit_weight = float(g.limit_weight)
+        self._gains_c.inertia_weighted = int(bool(g.inertia_weighted))
 
     # -- memory ------------------------------------------------------------------
     def _vec(self, x, what: str, n: int | None = None) -> np.ndarray:

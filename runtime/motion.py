@@ -42,10 +42,21 @@ Scenarios (`SCENARIOS`):
   left foot rises 5 cm (its reference is in S); from 3 s the CoM follows an ellipse of half the
   paper's amplitudes (0.0125 sin, 0.025 (cos - 1), phase from 3 s, period 2 s; top at the CoM
   over the foot, as in `paper`) with envelope up over [3, 5] s and down over [10, 12] s;
-  from 4 s both hands follow 5 cm circles as in `paper`. L_G = 0. 18 s. The left foot stays up.
+  from 4 s both hands follow 5 cm circles in the x-z plane of B as in `paper` (same period,
+  ramp and sense, orientation held), but with the start as their lowest point (centre 5 cm
+  above the hands' initial positions): in half-sitting Talos' arms hang within 1 cm of full
+  extension (shoulder-wrist 0.529 of 0.539 m), so every point below the start would need the
+  torso to pitch forward 0.3-0.8 rad. L_G = 0. 18 s. The left foot stays up.
+  Motion planning of the redundancy: the hands' 12 task rows leave 4 of the 16 torso and arm
+  joints free, and half-sitting is a poor null-space posture for the circles (arm_*_2 starts
+  0.17 rad from its limit; the controller, pulled towards half-sitting, drives torso_2 or
+  arm_*_1 past their limits within a second of the start of the circles). `plan_posture` walks the circles kinematically with joint-limit
+  avoidance and returns the mean configuration; the posture reference (MotionRef.posture) blends
+  from theta0 into it over [0, 1.9] s, in double support with the hands still, before the switch.
 
-`centred=True` (`ifpc check-motion --centred`) centres both CoM ellipses on their start point
-instead (the paper's literal "around the initial CoM"; beyond the sagittal HRP-2's reach).
+`centred=True` (`ifpc check-motion --centred`) centres both CoM ellipses (and Talos' hand circles)
+on their start point instead (the paper's literal "around the initial CoM"; beyond the sagittal
+HRP-2's reach, and beyond Talos' arms' reach).
 
 Hand references are in B (the frame of `model.extremity`); the swing foot's is in S (the
 ground-fixed frame; ^B xi = xi - xi_B, paper section 3.1, needs the measured base pose) -
@@ -250,7 +261,8 @@ class MotionRef:
     L_G, dL_G (3,): angular momentum about G and its derivative. Q_inertial (eq. 3), iQ (eq. 4),
     iiQ (eq. 5), iiiQ (its integral, for eq. 20), g2 and Q_RF = Q_inertial + g2 (nt,).
     zmp (2,): desired ZMP (x, y) in S from eq. 6 applied to Q_RF (y = 0 in a planar model).
-    extremities: ExtremityRef by extremity name.
+    extremities: ExtremityRef by extremity name. posture (nj,): the joint posture reference
+    (the target of the joints in no chain and of the null space of redundant chains).
     """
 
     t: float
@@ -269,6 +281,7 @@ class MotionRef:
     Q_RF: np.ndarray
     zmp: np.ndarray
     extremities: dict[str, ExtremityRef]
+    posture: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -330,6 +343,9 @@ class Scenario:
     g0: float = G0
     description: str = ""
     steady: tuple[float, float] | None = None  # interval where the CoM oscillates at full amplitude
+    # joint posture reference: theta0, blended (septic smoothstep) into posture_target over posture_blend (s)
+    posture_target: np.ndarray | None = None
+    posture_blend: tuple[float, float] = (0.0, 1.0)
     _nodes: np.ndarray = field(init=False, repr=False)
     _cum: np.ndarray = field(init=False, repr=False)
 
@@ -411,6 +427,15 @@ class Scenario:
         dt = self.dt if dt is None else dt
         return np.arange(int(round(self.duration / dt)) + 1) * dt
 
+    def posture(self, t) -> np.ndarray:
+        """The joint posture reference at times t, (N, nj): theta0, or theta0 blended into posture_target."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        theta0 = np.asarray(self.theta0, dtype=float)
+        if self.posture_target is None:
+            return np.broadcast_to(theta0, (t.size, theta0.size)).copy()
+        b = ramp(t, *self.posture_blend)[0]
+        return theta0 + b[:, None] * (np.asarray(self.posture_target, dtype=float) - theta0)
+
     def extremity_ref(self, name: str, t: float) -> ExtremityRef:
         plan = self.extremities[name]
         p = plan.pos.derivs(t)[:, 0]
@@ -422,8 +447,8 @@ class Scenario:
         return self.sample_many([float(t)])[0]
 
     def reference(self, t: float, model, theta=None, dtheta=None, **base):
-        """The controller's Reference at time t (see `controller_reference`; posture = theta0)."""
-        return controller_reference(self.sample(t), model, theta, dtheta, posture=self.theta0, **base)
+        """The controller's Reference at time t (see `controller_reference`)."""
+        return controller_reference(self.sample(t), model, theta, dtheta, **base)
 
     def sample_many(self, ts) -> list[MotionRef]:
         """sample(t) for every t of ts, computed in one vectorised pass (precompute a whole run)."""
@@ -435,6 +460,7 @@ class Scenario:
             zmp[:, 1] = 0.0
         rows = {k: self.rows(w[k]) for k in ("Q_inertial", "iQ", "iiQ", "iiiQ", "g2", "Q_RF")}
         ext = {n: p.pos.derivs(ts) for n, p in self.extremities.items()}
+        posture = self.posture(ts)
         zero = np.zeros(3)
         out = []
         for i, t in enumerate(ts.tolist()):
@@ -444,7 +470,7 @@ class Scenario:
                 t=t, phase=self.phase(t),
                 com=c[0, i], com_vel=c[1, i], com_acc=c[2, i], com_jerk=c[3, i], L_G=L[0, i], dL_G=L[1, i],
                 Q_inertial=rows["Q_inertial"][i], iQ=rows["iQ"][i], iiQ=rows["iiQ"][i], iiiQ=rows["iiiQ"][i],
-                g2=rows["g2"][i], Q_RF=rows["Q_RF"][i], zmp=zmp[i], extremities=exts,
+                g2=rows["g2"][i], Q_RF=rows["Q_RF"][i], zmp=zmp[i], extremities=exts, posture=posture[i],
             ))
         return out
 
@@ -480,19 +506,92 @@ def _need(model, scenario_name: str, names) -> None:
                          f"(has: {', '.join(model.extremity_names) or 'none'})")
 
 
-def _hand_plan(model, name, theta0, t_start, radius=0.05, period=1.5):
+def _hand_plan(model, name, theta0, t_start, radius=0.05, period=1.5, bottom_at_start=False):
+    """A circle in the x-z plane of B, fixed orientation, run top -> front -> bottom -> back as in the paper
+    (x = r sin, z = r cos), ramped in over one period from t_start. Centred on the hand's position in theta0,
+    or (bottom_at_start) centred `radius` above it, the start being its lowest point."""
     pose = model.extremity(name, theta0, np.zeros(model.nj)).pose
     p0 = tuple(pose[:3, 3])
-    circle = Ellipse(u=(radius, 0.0, 0.0), v=(0.0, 0.0, radius), period=period, t0=t_start, ramp_in=period)
+    if bottom_at_start:  # phase shifted by pi: x = -r sin, z = r (1 - cos), the same sense of rotation
+        circle = Ellipse(u=(-radius, 0.0, 0.0), v=(0.0, 0.0, -radius), period=period, t0=t_start, ramp_in=period,
+                         through_start=True)
+    else:
+        circle = Ellipse(u=(radius, 0.0, 0.0), v=(0.0, 0.0, radius), period=period, t0=t_start, ramp_in=period)
     return ExtremityPlan("B", Constant(p0) + circle, pose[:3, :3].copy())
 
 
 def _common(model, name, duration, dt, com, extremities, phases, sole, theta0, second=None, description="",
-            steady=None):
+            steady=None, posture_target=None, posture_blend=(0.0, 1.0)):
     return Scenario(name=name, robot=model.name, duration=duration, dt=dt, mass=float(model.mass), nt=model.nt,
                     planar=model.planar, com=com, extremities=extremities, phases=phases, sole=sole,
                     second_sole=second, theta0=theta0, g0=float(model.manifest["robot"].get("g0", G0)),
-                    description=description, steady=steady)
+                    description=description, steady=steady, posture_target=posture_target,
+                    posture_blend=posture_blend)
+
+
+def _so3_log(R: np.ndarray) -> np.ndarray:
+    """w with R = exp([w]x), for rotations away from pi."""
+    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    a = math.acos(c)
+    w = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return w if a < 1e-9 else w * (a / math.sin(a))
+
+
+def plan_posture(model, plans: Mapping[str, ExtremityPlan], theta0, t_end: float, mean_over: float, *,
+                 dt: float = 0.005, band: float = 0.2, push: float = 30.0, weight: float = 50.0,
+                 armature: float = 0.1, pull: float = 1.0) -> np.ndarray:
+    """A null-space posture reference for redundant extremity chains, planned kinematically (paper
+    section 2: reachability and joint limits are the motion planner's business).
+
+    Walks the B-frame references of `plans` from theta0 over [0, t_end] by velocity-level inverse
+    kinematics over the union of their chain joints (every other joint stays at theta0): each dt the
+    pose error plus dt times the reference twist, resolved in the metric the controller uses
+    (W = S^-1 (D11 + armature I) S^-1, S the joint-limit weights) around a null-space step that pulls
+    towards theta0 (`pull`, 1/s) and pushes out of bands of width `band` x range next to the limits
+    (`push` (band - distance), 1/s; weights up to 1 + `weight`). Returns theta0 with the chain joints
+    replaced by their mean over the last `mean_over` s: a configuration (not necessarily on the
+    extremities' self-motion manifold; the controller's null-space PD finds the nearest one) about
+    which the motion stays well inside the limits. Deterministic; about 0.1 s per simulated second.
+    """
+    theta = np.array(theta0, dtype=float)
+    names = [n for n, p in plans.items() if p.frame == "B"]
+    joints = sorted({j for n in names for j in model.extremity_joints[n]})
+    if not names or len(joints) <= 6 * len(names):
+        return theta
+    col = {j: c for c, j in enumerate(joints)}
+    from .feasibility import joint_limits
+
+    lo, hi = (x[joints] for x in joint_limits(model))
+    width = band * (hi - lo)
+    zero = np.zeros(model.nj)
+    ts = np.arange(int(round(t_end / dt)) + 1) * dt
+    ders = {n: plans[n].pos.derivs(ts) for n in names}
+    keep = ts >= t_end - mean_over - 1e-9
+    acc = np.zeros(len(joints))
+    for i in range(ts.size):
+        J = np.zeros((6 * len(names), len(joints)))
+        step = np.zeros(6 * len(names))
+        for k, n in enumerate(names):
+            x = model.extremity(n, theta, zero)
+            for c, j in enumerate(x.joints):
+                J[6 * k:6 * k + 6, col[j]] = x.jac[:, c]
+            d = ders[n][:, i]
+            err = np.concatenate([d[0] - x.pose[:3, 3], _so3_log(plans[n].rot @ x.pose[:3, :3].T)])
+            step[6 * k:6 * k + 6] = err + dt * np.concatenate([d[1], np.zeros(3)])
+        q = theta[joints]
+        a_lo = np.clip((width - (q - lo)) / width, 0.0, None)
+        a_hi = np.clip((width - (hi - q)) / width, 0.0, None)
+        s_w = 1.0 / np.sqrt(1.0 + weight * (np.minimum(a_lo, 1.0) ** 2 + np.minimum(a_hi, 1.0) ** 2))
+        M = model.mass_matrix(theta)[np.ix_(joints, joints)] + armature * np.eye(len(joints))
+        L = np.linalg.cholesky(M)
+        T = s_w[:, None] * np.linalg.inv(L).T        # x = T y: the metric's coordinates
+        q0 = dt * (pull * (np.asarray(theta0, float)[joints] - q) + push * width * (a_lo - a_hi))
+        A = J @ T
+        theta[joints] = q + q0 + T @ (np.linalg.pinv(A, rcond=1e-8) @ (step - J @ q0))
+        if keep[i]:
+            acc += theta[joints]
+    theta[joints] = acc / keep.sum()
+    return theta
 
 
 def _where(centred: bool) -> str:
@@ -528,14 +627,19 @@ def talos_one_foot(model, config=None, theta0=None, *, scale: float = 1.0, centr
                      t_stop=12.0, ramp_out=2.0, through_start=not centred))
     base, _ = model.base_pose(theta0)
     lf = base @ model.extremity("left_foot", theta0, zero).pose
-    plans = {n: _hand_plan(model, n, theta0, 4.0) for n in ("right_hand", "left_hand")}
+    hands = {n: _hand_plan(model, n, theta0, 4.0, bottom_at_start=not centred) for n in ("right_hand", "left_hand")}
+    # the arms' null-space posture for the circles, reached (hands still) in double support, before the switch
+    ready = plan_posture(model, hands, theta0, t_end=4.0 + 1.5 + 3.0, mean_over=1.5)
+    plans = dict(hands)
     plans["left_foot"] = ExtremityPlan("S", Constant(tuple(lf[:3, 3])) + Blend((0.0, 0.0, 0.05), 2.0, 3.0),
                                        lf[:3, :3].copy())
     mirrored = Rect(sole.x_front, sole.x_back, -sole.y_right, -sole.y_left)
     return _common(model, "talos-one-foot", 18.0, 0.005, com, plans, ((0.0, "double"), (2.0, "single")), sole,
-                   theta0, second=(lf, mirrored),
-                   description="Talos: CoM over the right foot (0-2 s, double support), left foot up 5 cm (2-3 s), "
-                               f"CoM ellipse x 1.25 cm, z 2.5 cm ({_where(centred)}) from 3 s to rest by 12 s, hand circles from 4 s",
+                   theta0, second=(lf, mirrored), posture_target=ready, posture_blend=(0.0, 1.9),
+                   description="Talos: CoM over the right foot (0-2 s, double support; the arms to a planned null-space "
+                               "posture), left foot up 5 cm (2-3 s), "
+                               f"CoM ellipse x 1.25 cm, z 2.5 cm ({_where(centred)}) from 3 s to rest by 12 s, hand circles "
+                               f"(5 cm, {'centred on' if centred else 'lowest point at'} the start) from 4 s",
                    steady=(5.0, 10.0))
 
 
@@ -616,11 +720,15 @@ def controller_reference(ref: MotionRef, model, theta=None, dtheta=None, *, base
 
     Q = ref.Q_inertial, iQ = ref.iQ, iiQ = ref.iiQ (integrals from t = 0: reset the controller
     at t = 0); ext_pose / ext_vel / ext_acc in model.extremity_names order, in B, with nt rows
-    (vel ; omega) / (acc ; domega) (planar: x, z, pitch); posture = `posture` (e.g. Scenario.theta0).
-    Frame-"S" references (the swing foot) are expressed in B with the base pose and twist: the
-    measured ones if given (base_pose 4x4, base_twist in S axes, nt or 6 rows), else the
-    kinematic ones from theta, dtheta (model.base_pose); base_acc defaults to 0 (the
-    extremity PD absorbs it). Extremities without a reference hold nothing: they are required.
+    (vel ; omega) / (acc ; domega) (planar: x, z, pitch); posture = `posture` if given, else ref.posture.
+    Frame-"S" references (the swing foot) are expressed in B (paper section 3.1, ^B xi = xi - xi_B)
+    with the base pose, twist and acceleration: the measured ones if given (base_pose 4x4;
+    base_twist, base_acc = (velocity of B's origin ; angular velocity) and its derivative in S
+    axes, nt or 6 rows: on a robot the IMU and kinematics, the acceleration e.g. the measured
+    twist differenced over one tick), else the kinematic pose and twist from theta, dtheta
+    (model.base_pose). Without base_acc the reference in B ignores the base's acceleration and the
+    extremity PD absorbs it, lagging by about |a_B| / kP_p (a few mm for the support leg's
+    compensating motions). Extremities without a reference hold nothing: they are required.
     """
     from .controller import Reference
 
@@ -648,6 +756,6 @@ def controller_reference(ref: MotionRef, model, theta=None, dtheta=None, *, base
         vel[i] = e.twist[rows]
         acc[i] = e.accel[rows]
     if posture is None:
-        raise ValueError("posture: give the joint posture reference (e.g. Scenario.theta0)")
+        posture = ref.posture
     return Reference(Q=np.array(ref.Q_inertial), iQ=np.array(ref.iQ), iiQ=np.array(ref.iiQ), ext_pose=pose,
                      ext_vel=vel, ext_acc=acc, posture=np.asarray(posture, dtype=float).copy(), phase=ref.phase)

@@ -14,6 +14,13 @@ if ! command -v arm-none-eabi-gcc >/dev/null 2>&1; then
 elif [ ! -e /usr/include/newlib/math.h ]; then
   need_apt+=(libnewlib-arm-none-eabi)
 fi
+# Offscreen rendering for `ifpc sim --video` (MUJOCO_GL=egl, CPU-only through Mesa's llvmpipe):
+# libEGL (+ the Mesa EGL vendor it pulls in), libOpenGL for PyOpenGL, and Mesa's DRI drivers (swrast)
+if command -v dpkg-query >/dev/null 2>&1; then
+  for pkg in libegl1 libopengl0 libgl1-mesa-dri; do
+    dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need_apt+=("$pkg")
+  done
+fi
 if [ ${#need_apt[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ]; then
     echo "setup: installing ${need_apt[*]} (apt)"

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ifpc.runtime.motion import controller_reference
 from ifpc.sim.harness import Command, Harness, Log
 from ifpc.sim.world import FrameError, ServoParams, WorldOptions, build_world
 
@@ -162,67 +163,18 @@ def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, time
 # ----------------------------------------------------------------------------- controller adapter
 
 
-def _planar_rows(v6):
-    return np.array([v6[0], v6[2], v6[4]])
-
-
-def _rel_to_base(e, base_pose, base_twist, base_acc=None):
-    """Pose (4x4), twist and acceleration (6,) relative to B in B axes of an extremity reference given in S.
-
-    ``base_acc`` (6,): the base's acceleration (linear at B's origin ; angular), S axes, as
-    estimated from the measured twist (default zero).
-    """
-    RB, pB = base_pose[:3, :3], base_pose[:3, 3]
-    vB, wB = base_twist[:3], base_twist[3:]
-    aB, alB = (np.zeros(3), np.zeros(3)) if base_acc is None else (base_acc[:3], base_acc[3:])
-    T = np.eye(4)
-    T[:3, :3] = RB.T @ e.rot
-    r = e.pos - pB
-    T[:3, 3] = RB.T @ r
-    v_rel_w = e.vel - vB - np.cross(wB, r)
-    w_rel_w = e.omega - wB
-    a_rel_w = e.acc - aB - np.cross(alB, r) - np.cross(wB, np.cross(wB, r)) - 2.0 * np.cross(wB, v_rel_w)
-    return (T, np.concatenate([RB.T @ v_rel_w, RB.T @ w_rel_w]),
-            np.concatenate([RB.T @ a_rel_w, RB.T @ (e.domega - alB - np.cross(wB, w_rel_w))]))
-
-
-def motion_to_reference(ref, ctrl, state, posture, base_acc=None):
-    """The controller's Reference (ifpc.runtime.controller) for one motion sample (ifpc.runtime.motion).
-
-    Extremity references given in S (the swing foot) are moved into B with the measured base pose
-    and twist (paper section 3.1: ^B xi = xi - xi_B, the hip pose from the sensors).
-    """
-    from ifpc.runtime.controller import Reference
-
-    ne, nt = ctrl.ne, ctrl.nt
-    poses = np.tile(np.eye(4), (ne, 1, 1))
-    vel = np.zeros((ne, nt))
-    acc = np.zeros((ne, nt))
-    for k, name in enumerate(ctrl.extremity_names):
-        e = ref.extremities.get(name)
-        if e is None:
-            continue
-        if e.frame == "B":
-            T = np.eye(4)
-            T[:3, :3] = e.rot
-            T[:3, 3] = e.pos
-            tw, ac = e.twist, e.accel
-        else:
-            T, tw, ac = _rel_to_base(e, state.base_pose, state.base_twist, base_acc)
-        poses[k] = T
-        vel[k] = _planar_rows(tw) if ctrl.planar else tw
-        acc[k] = _planar_rows(ac) if ctrl.planar else ac
-    return Reference(Q=np.asarray(ref.Q_inertial, float), iQ=np.asarray(ref.iQ, float), iiQ=np.asarray(ref.iiQ, float),
-                     ext_pose=poses, ext_vel=vel, ext_acc=acc, posture=np.asarray(posture, float), phase=ref.phase)
-
-
 class _ControllerPolicy:
-    """Ticks the IFPC controller with the measured state and the motion reference; logs references."""
+    """Ticks the IFPC controller with the measured state and the motion reference; logs references.
 
-    def __init__(self, ctrl, sc, world, spec, model, refs, posture):
+    The motion sample becomes the controller's Reference through ``ifpc.runtime.motion.controller_reference``
+    with what the robot measures: the swing foot's S-frame reference is moved into B with the measured base
+    pose and twist (paper section 3.1: ^B xi = xi - xi_B, the hip pose from the sensors) and the base
+    acceleration estimated from the measured twist.
+    """
+
+    def __init__(self, ctrl, sc, world, spec, model, refs):
         self.ctrl, self.sc, self.world, self.spec, self.model = ctrl, sc, world, spec, model
         self.refs = refs
-        self.posture = np.asarray(posture, float)
         self.prev_theta_ref = None
         self.prev_dref = None
         self.prev_twist = None
@@ -235,12 +187,14 @@ class _ControllerPolicy:
         k = min(int(round(t / self.dt)), len(self.refs) - 1)
         ref = self.refs[k]
         st = s.state
-        # base acceleration by differencing the measured base twist (world-frame linear velocity of B's origin)
+        # the base acceleration, for the swing foot's S-frame reference: the measured base twist (velocity of
+        # B's origin ; angular velocity, S axes) differenced over one tick
         base_acc = None
-        if self.prev_twist is not None:
+        if self.prev_twist is not None and self.base_acc_ff:
             base_acc = (st.base_twist - self.prev_twist) / self.dt
         self.prev_twist = st.base_twist.copy()
-        cref = motion_to_reference(ref, self.ctrl, st, self.posture, base_acc if self.base_acc_ff else None)
+        cref = controller_reference(ref, self.model, st.theta, st.dtheta, base_pose=st.base_pose,
+                                    base_twist=st.base_twist, base_acc=base_acc)
         res = self.ctrl.tick(st.theta, st.dtheta, cref, base_pose=st.base_pose)
         theta_ref, dtheta_ref = res.theta_ref, res.dtheta_ref
         if not res.ok:  # the controller kept its last references: hold them (no rate)
@@ -352,7 +306,7 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
     T = min(T, sc.duration)
     recorder = None
     if video:
-        from ifpc.sim.video import VideoRecorder
+        from ifpc.sim.video import LEGEND, VideoRecorder
         recorder = VideoRecorder(world, Path(out) / "video.mp4", control_dt=sc.dt)  # fails early and clearly
     ext_frames = {e.name: e.frame for e in config.extremities}
     h = Harness(world, control_dt=sc.dt, frames=ext_frames, servo_interp=servo_interp)
@@ -365,11 +319,12 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
     s0 = h.sample()  # the state at t = 0, with the servo targets
     ctrl = factory(model, sc, s0)
     refs = sc.sample_many(np.arange(int(round(T / sc.dt)) + 1) * sc.dt)
-    ctrl_policy = _ControllerPolicy(ctrl, sc, world, spec, model, refs, sc.theta0)
+    ctrl_policy = _ControllerPolicy(ctrl, sc, world, spec, model, refs)
     policy = ctrl_policy
     if recorder is not None:
         def policy(t, s):
-            recorder.maybe_capture(t)
+            k = min(int(round(t / sc.dt)), len(refs) - 1)
+            recorder.maybe_capture(t, s, zmp_ref=refs[k].zmp)
             return ctrl_policy(t, s)
 
     log = h.run(policy, T, progress=f"ifpc sim {name}" if progress else False)
@@ -454,7 +409,7 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
         extra_notes = []
         if recorder is not None:
             extra_notes.append(f"[video.mp4](video.mp4): {recorder.frames} frames at {recorder.fps} fps, offscreen "
-                               "(MuJoCo renderer), side view following the CoM.")
+                               f"(MuJoCo renderer), side view following the CoM; {LEGEND}.")
         write_report(outp, title=f"ifpc sim {name} ({model.name})", description=_description(sc, spec, T, world),
                      metrics=metrics, figures=figures, notes=notes(name, metrics) + extra_notes, checks=checks)
     if progress:

@@ -1,21 +1,39 @@
-"""Offscreen MP4 of a run (``ifpc sim ... --video``).
+"""Offscreen MP4 of a run (``ifpc sim ... --video``), with the CoM, the ZMP and the ground reaction force drawn in.
 
 Rendering uses MuJoCo's offscreen renderer (``MUJOCO_GL=egl`` by default, set by
-``ifpc.sim`` before MuJoCo is imported; ``osmesa`` also works where installed) and
-the MP4 is encoded by the ``imageio-ffmpeg`` package (its bundled ffmpeg).  Both are
-checked before anything is simulated: :func:`check_video` raises
-:class:`VideoUnavailable` with one line saying what is missing.
+``ifpc.sim`` before MuJoCo is imported; CPU-only machines render through Mesa's
+llvmpipe, the Debian packages libegl1, libegl-mesa0 and libgl1-mesa-dri;
+``osmesa`` also works where installed) and the MP4 (H.264) is encoded by the
+``imageio-ffmpeg`` package (its bundled ffmpeg).  Both are checked before
+anything is simulated: :func:`check_video` raises :class:`VideoUnavailable` with
+one line saying what is missing.
+
+Every frame shows, on top of the robot (:data:`LEGEND`):
+
+* the whole-body CoM (yellow sphere) and its vertical projection on the floor (thin yellow line);
+* the measured ZMP (red disc on the floor) and the desired one (green disc);
+* the measured ground reaction force (red arrow from the measured ZMP, 0.5 m for the robot's weight).
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-__all__ = ["VideoUnavailable", "check_video", "VideoRecorder"]
+__all__ = ["VideoUnavailable", "check_video", "VideoRecorder", "LEGEND"]
+
+#: what the overlay draws, for reports
+LEGEND = ("yellow sphere: CoM, with its vertical projection; red disc: measured ZMP; green disc: desired ZMP; "
+          "red arrow: measured ground reaction force at the ZMP (0.5 m = the robot's weight)")
+
+_COM_RGBA = np.array([1.0, 0.85, 0.0, 1.0], np.float32)
+_COM_LINE_RGBA = np.array([1.0, 0.85, 0.0, 0.6], np.float32)
+_ZMP_RGBA = np.array([0.9, 0.1, 0.1, 1.0], np.float32)
+_ZMP_REF_RGBA = np.array([0.1, 0.75, 0.2, 0.9], np.float32)
+_FORCE_RGBA = np.array([0.9, 0.1, 0.1, 0.9], np.float32)
+_FORCE_LENGTH = 0.5  # m of arrow for a force equal to the robot's weight
 
 
 class VideoUnavailable(RuntimeError):
@@ -48,6 +66,46 @@ def check_video(model: mujoco.MjModel, width: int = 640, height: int = 480):
     return renderer, enc
 
 
+def _add(scene: mujoco.MjvScene, kind, size, pos, rgba, mat=None):
+    """One decoration geom appended to the scene (None when the scene is full)."""
+    if scene.ngeom >= scene.maxgeom:
+        return None
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, int(kind), np.asarray(size, float), np.asarray(pos, float),
+                        (np.eye(3) if mat is None else np.asarray(mat, float)).reshape(9), rgba)
+    g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
+    scene.ngeom += 1
+    return g
+
+
+def _connector(scene: mujoco.MjvScene, kind, width, a, b, rgba) -> None:
+    g = _add(scene, kind, np.zeros(3), np.zeros(3), rgba)
+    if g is not None:
+        mujoco.mjv_connector(g, int(kind), float(width), np.asarray(a, float), np.asarray(b, float))
+
+
+def draw_overlay(scene: mujoco.MjvScene, com, zmp=None, force=None, zmp_ref=None, weight: float = 1.0) -> None:
+    """Append the CoM, ZMP (measured, desired) and ground-force markers to a rendered scene (world = S).
+
+    com (3,); zmp, zmp_ref (3,) points on the floor (or None / NaN: not drawn); force (3,) the ground
+    reaction force on the robot, drawn from the measured ZMP; weight: the robot's m g (N), for the arrow scale.
+    """
+    com = np.asarray(com, float)
+    floor = 0.001  # just above the floor plane, so that the discs are not z-fighting with it
+    _add(scene, mujoco.mjtGeom.mjGEOM_SPHERE, [0.04, 0, 0], com, _COM_RGBA)
+    _connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, 0.005, com, [com[0], com[1], floor], _COM_LINE_RGBA)
+    _add(scene, mujoco.mjtGeom.mjGEOM_CYLINDER, [0.015, 0.004, 0], [com[0], com[1], floor], _COM_RGBA)
+    if zmp_ref is not None and np.all(np.isfinite(zmp_ref)):
+        _add(scene, mujoco.mjtGeom.mjGEOM_CYLINDER, [0.035, 0.003, 0], [zmp_ref[0], zmp_ref[1], floor], _ZMP_REF_RGBA)
+    if zmp is not None and np.all(np.isfinite(zmp)):
+        p = np.array([zmp[0], zmp[1], floor + 0.003])
+        _add(scene, mujoco.mjtGeom.mjGEOM_CYLINDER, [0.025, 0.004, 0], p, _ZMP_RGBA)
+        if force is not None and np.all(np.isfinite(force)) and np.linalg.norm(force) > 1e-6 * weight:
+            # MuJoCo (4.0) draws an mjGEOM_ARROW of size[2] = L (what mjv_connector sets) L / 2 long: ask for twice
+            tip = p + 2.0 * _FORCE_LENGTH * np.asarray(force, float) / weight
+            _connector(scene, mujoco.mjtGeom.mjGEOM_ARROW, 0.02, p, tip, _FORCE_RGBA)
+
+
 class VideoRecorder:
     """Captures frames at ``fps`` from a side camera following the robot and writes an MP4."""
 
@@ -64,17 +122,29 @@ class VideoRecorder:
         self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.cam.azimuth = 90.0 if world.planar else 135.0  # side view of the sagittal plane
         self.cam.elevation = -10.0
-        self.cam.distance = 3.4 if world.planar else 3.6
+        self.cam.distance = 2.6 if world.planar else 3.0
+        self.opt = mujoco.MjvOption()
+        self.opt.flags[mujoco.mjtVisFlag.mjVIS_TRANSPARENT] = 1  # see the CoM and the force through the robot
+        self.weight = float(world.mass) * 9.81
         self.next_t = 0.0
         self.frames = 0
 
-    def maybe_capture(self, t: float) -> None:
+    def maybe_capture(self, t: float, sample=None, zmp_ref=None) -> None:
+        """Render a frame if one is due at run time t; with the tick's ``Sample`` (ifpc.sim.harness) the
+        overlay shows its CoM, ZMP and contact force, and ``zmp_ref`` (x, y relative to RF) the desired ZMP."""
         if t + 1e-9 < self.next_t:
             return
         d = self.world.data
         com = d.subtree_com[self.world.root_body]
         self.cam.lookat[:] = (com[0], com[1], 0.75 * com[2])
-        self.renderer.update_scene(d, self.cam)
+        self.renderer.update_scene(d, self.cam, scene_option=self.opt)
+        if sample is not None:
+            rf = np.asarray(sample.rf, float)
+            zmp = None if not np.all(np.isfinite(sample.zmp)) else rf + np.array([sample.zmp[0], sample.zmp[1], 0.0])
+            zr = None
+            if zmp_ref is not None and np.all(np.isfinite(zmp_ref)):
+                zr = rf + np.array([zmp_ref[0], zmp_ref[1], 0.0])
+            draw_overlay(self.renderer.scene, sample.state.com, zmp, sample.wrench[:3], zr, self.weight)
         frame = self.renderer.render()
         self.writer.send(np.ascontiguousarray(frame))
         self.frames += 1

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+# Headless offscreen rendering (tests/sim video): MuJoCo picks its GL backend when first imported,
+# which may be before ifpc.sim sets this default.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest
 from bundled import REPO, ROBOTS

@@ -105,9 +105,15 @@ void ifpc_gains_default(ifpc_gains_t *g)
         }
     }
     for (j = 0; j < NJ; ++j) {
+        double range = theta_max[j] - theta_min[j];
         g->kJ_v[j] = 2.0 * wj;
         g->kJ_p[j] = wj * wj;
+        g->kL_p[j] = IFPC_LIMIT_KP;
+        g->limit_band[j] = (range > 0.0 && range < 1e6) ? IFPC_LIMIT_BAND * range : 0.0; /* none for unbounded joints */
+        g->armature[j] = IFPC_ARMATURE;
     }
+    g->limit_weight = IFPC_LIMIT_WEIGHT;
+    g->inertia_weighted = 1;
     g->rcond_support = 1e-3;
     g->rcond_ext = 2e-3;
     g->limit_tol = IFPC_LIMIT_TOL;
@@ -342,6 +348,18 @@ static int fail(const ifpc_state_t *st, ifpc_out_t *out, int status)
     return status;
 }
 
+/* 1 if the joint-limit and metric gains are finite, the armatures >= 0 and every band >= 0 and at most half its joint's range. */
+static int bands_ok(const ifpc_gains_t *g)
+{
+    int j;
+    if (!all_finite(NJ, g->kL_p) || !all_finite(NJ, g->limit_band) || !all_finite(NJ, g->armature))
+        return 0;
+    for (j = 0; j < NJ; ++j)
+        if (g->armature[j] < 0.0 || g->limit_band[j] < 0.0 || (g->limit_band[j] > 0.0 && !(2.0 * g->limit_band[j] <= theta_max[j] - theta_min[j])))
+            return 0;
+    return 1;
+}
+
 /* 1 if every gain is finite and the thresholds are in range. */
 static int gains_ok(const ifpc_gains_t *g)
 {
@@ -351,13 +369,42 @@ static int gains_ok(const ifpc_gains_t *g)
             return 0;
     return all_finite(NT, g->kF_v) && all_finite(NT, g->kF_p) && all_finite(NT, g->kF_i) && all_finite(NJ, g->kJ_v) &&
            all_finite(NJ, g->kJ_p) && all_finite(NT, g->kC_p) && g->rcond_support >= 0.0 && g->rcond_support < 1.0 &&
-           g->rcond_ext >= 0.0 && g->rcond_ext < 1.0 && g->limit_tol >= 0.0 && g->limit_tol < HUGE_VAL;
+           g->rcond_ext >= 0.0 && g->rcond_ext < 1.0 && g->limit_tol >= 0.0 && g->limit_tol < HUGE_VAL &&
+           bands_ok(g) && g->limit_weight >= 0.0 && g->limit_weight < HUGE_VAL;
 }
 
 /* Joint-space PD to the posture: ddtheta_j = kJ_p (posture_j - theta_j) - kJ_v dtheta_j. */
 static double posture_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const double *theta, const double *dtheta, int j)
 {
     return g->kJ_p[j] * (ref->posture[j] - theta[j]) - g->kJ_v[j] * dtheta[j];
+}
+
+/* Joint-limit avoidance of joint j (see ifpc_gains_t): returns the push kL_p (band - distance) away from the
+   nearer limit inside the band (0 outside), and in *scale the column scale 1 / sqrt(1 + limit_weight a^2) of the
+   joint in the weighted minimum-norm inverse, a = min(1, (band - distance) / band). A band reaches at most to
+   the joint's posture reference (a posture near a limit is held, not pushed away from). */
+static double limit_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const double *theta, int j, double *scale)
+{
+    double band = g->limit_band[j], p = ref->posture[j], blo, bhi, lo, hi, a;
+    *scale = 1.0;
+    if (!(band > 0.0))
+        return 0.0;
+    /* the band ends at the posture reference if that is closer to the limit: no push at the posture */
+    blo = p - theta_min[j] < band ? p - theta_min[j] : band;
+    bhi = theta_max[j] - p < band ? theta_max[j] - p : band;
+    lo = blo - (theta[j] - theta_min[j]); /* > 0: inside the lower band */
+    hi = bhi - (theta_max[j] - theta[j]); /* > 0: inside the upper band (the bands do not overlap) */
+    if (lo > 0.0 && blo > 0.0) {
+        a = lo < blo ? lo / blo : 1.0;
+        *scale = 1.0 / sqrt(1.0 + g->limit_weight * a * a);
+        return g->kL_p[j] * lo;
+    }
+    if (hi > 0.0 && bhi > 0.0) {
+        a = hi < bhi ? hi / bhi : 1.0;
+        *scale = 1.0 / sqrt(1.0 + g->limit_weight * a * a);
+        return -g->kL_p[j] * hi;
+    }
+    return 0.0;
 }
 
 #if NE > 0
@@ -501,7 +548,8 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
 #if NE > 0
     /* -- free extremities, eqs. 16-17, by groups of chains sharing joints ------- */
     {
-        int gi;
+        int gi, metric;
+        double sc[NJ]; /* column scales of the weighted inverse */
         for (gi = 0; gi < st->n_groups[ph]; ++gi) {
             int ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT, c;
             const int *joints = st->group_joints[ph][gi];
@@ -510,14 +558,29 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
                 e = st->group_ext[ph][gi][k];
                 ext_task(st, g, ref, dtheta, e, joints, n, a + k * NT * n, b + k * NT, out->ext_err[e]);
             }
-            /* null space posture: ddtheta = dd0 + J# (b - J dd0) */
+            /* Of all the solutions of J ddtheta = b, the one closest to dd0 (the posture PD plus the
+               joint-limit push) in the metric W = S^-1 M S^-1 (see ifpc_gains_t):
+                 ddtheta = dd0 + S L^-T (J S L^-T)# (b - J dd0),  M = L L^T (M = I: L = I).
+               Joints deep in a limit band (small S) and heavy joints keep their dd0. */
             for (c = 0; c < n; ++c)
-                dd[joints[c]] = posture_acc(g, ref, theta, dtheta, joints[c]);
+                dd[joints[c]] = posture_acc(g, ref, theta, dtheta, joints[c]) + limit_acc(g, ref, theta, joints[c], &sc[c]);
+            metric = g->inertia_weighted && n > m;
+            if (metric) {
+                int i;
+                for (i = 0; i < n; ++i)
+                    for (c = 0; c < n; ++c)
+                        st->chol[i * n + c] = t->mass_matrix[joints[i] * NJ + joints[c]] + (i == c ? g->armature[joints[i]] : 0.0);
+                metric = !ifpc_la_chol(n, st->chol); /* D11 is positive definite: the plain metric otherwise */
+            }
             for (r = 0; r < m; ++r) {
                 double s = 0.0;
-                for (c = 0; c < n; ++c)
+                for (c = 0; c < n; ++c) {
                     s += a[r * n + c] * dd[joints[c]];
+                    a[r * n + c] *= sc[c];
+                }
                 b[r] -= s;
+                if (metric)
+                    ifpc_la_chol_solve_l(n, st->chol, a + r * n, 0); /* row r of J S L^-T */
             }
             if (ifpc_la_solve_damped(m, n, a, b, x, g->rcond_ext, st->work, st->iwork, &info))
                 return fail(st, out, IFPC_NUMERIC);
@@ -525,8 +588,10 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
                 flags |= IFPC_FLAG_EXT_DAMPED;
             if (info.rcond < out->rcond_ext)
                 out->rcond_ext = info.rcond;
+            if (metric)
+                ifpc_la_chol_solve_l(n, st->chol, x, 1);
             for (c = 0; c < n; ++c)
-                dd[joints[c]] += x[c];
+                dd[joints[c]] += sc[c] * x[c];
         }
     }
 #endif
@@ -722,6 +787,8 @@ static const field_t gains_fields[] = {
     IFPC_FIELD(ifpc_gains_t, kP_v), IFPC_FIELD(ifpc_gains_t, kP_p), IFPC_FIELD(ifpc_gains_t, kJ_v),
     IFPC_FIELD(ifpc_gains_t, kJ_p), IFPC_FIELD(ifpc_gains_t, kC_p), IFPC_FIELD(ifpc_gains_t, rcond_support),
     IFPC_FIELD(ifpc_gains_t, rcond_ext), IFPC_FIELD(ifpc_gains_t, limit_tol), IFPC_FIELD(ifpc_gains_t, integrate_measured),
+    IFPC_FIELD(ifpc_gains_t, kL_p), IFPC_FIELD(ifpc_gains_t, limit_band), IFPC_FIELD(ifpc_gains_t, limit_weight),
+    IFPC_FIELD(ifpc_gains_t, armature), IFPC_FIELD(ifpc_gains_t, inertia_weighted),
 };
 static const field_t ref_fields[] = {
     IFPC_FIELD(ifpc_ref_t, phase), IFPC_FIELD(ifpc_ref_t, Q), IFPC_FIELD(ifpc_ref_t, iQ), IFPC_FIELD(ifpc_ref_t, iiQ),

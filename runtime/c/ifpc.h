@@ -9,8 +9,8 @@
  * Per tick (ifpc_tick), from the measured theta, dtheta, the references and the memory:
  *   - free extremities (hands, swing foot): task-space PD, eqs. 16-17, orientation error
  *     log(R_ref R^T); chains sharing joints are stacked and solved together over the union
- *     of their joints by (damped) minimum-norm inverse, with a joint posture PD in the
- *     null space;
+ *     of their joints by (damped) minimum-norm inverse in the metric of the joint-space
+ *     inertia, with a joint posture PD and joint-limit avoidance in the null space;
  *   - joints in no chain and not on the support leg: joint-space PD to the posture;
  *   - support leg S -> B: eq. 19 with the PID of eq. 20 on the inertial forces
  *     (uF = Q_ref + kF_v (iQ_ref - iQ) + kF_p (iiQ_ref - iiQ) + kF_i int (iiQ_ref - iiQ) dt);
@@ -97,6 +97,13 @@ typedef enum {
 /* Default tolerance on the measured joint limits (gains.limit_tol), also used by ifpc_reset, rad or m. */
 #define IFPC_LIMIT_TOL 1e-3
 
+/* Default joint-limit avoidance (ifpc_gains_default): band width as a fraction of each joint's range, push gain (1/s^2), weight at the limit. */
+#define IFPC_LIMIT_BAND 0.1
+#define IFPC_LIMIT_KP 100.0
+#define IFPC_LIMIT_WEIGHT 50.0
+/* Default armature of every joint (ifpc_gains_default), kg m^2 or kg: a typical reflected rotor inertia. */
+#define IFPC_ARMATURE 0.1
+
 /* Bits of ifpc_out_t.flags (informational, any status >= 0). */
 #define IFPC_FLAG_SUPPORT_DAMPED 1u /* the support-leg solve was damped (status IFPC_DAMPED) */
 #define IFPC_FLAG_EXT_DAMPED 2u     /* an extremity Jacobian was ill-conditioned: its task is tracked approximately */
@@ -123,6 +130,22 @@ typedef struct {
     double rcond_ext;                    /* below this rcond estimate of an extremity Jacobian its solve is damped */
     double limit_tol;                    /* tolerance on the measured joint limits, rad or m */
     int integrate_measured;              /* 0: integrate from the previous references (paper); 1: from the measured state */
+    /* Redundancy resolution of extremity groups with more joints than task rows (no effect on their task
+       accelerations, nor on square chains, the support leg or the posture joints): of the accelerations that
+       realise the tasks, the one closest to the null-space target (posture PD + joint-limit push) in the metric
+       S^-1 M S^-1, M = D11 + diag(armature) over the group's joints (inertia_weighted) or I.
+       Joint-limit avoidance: in the band of width limit_band inside a limit (ending at the posture reference
+       if that is nearer the limit: a posture near a limit is held, not pushed from), at depth
+       a = (band - distance to the limit) / band in [0, 1], the null-space target gets a push
+       kL_p (band - distance) away from the limit and S_jj = 1 / sqrt(1 + limit_weight a^2): the joint keeps its
+       target, the other joints carry the task. */
+    double kL_p[IFPC_NJ];                /* joint-limit push gain, 1/s^2 */
+    double limit_band[IFPC_NJ];          /* width of the band inside each limit, rad or m; 0 = no avoidance for that joint */
+    double limit_weight;                 /* extra weight of a joint at the limit in the minimum-norm inverse, >= 0 */
+    double armature[IFPC_NJ];            /* reflected rotor inertia of each joint, kg m^2 (kg for a prismatic joint): added to D11's
+                                            diagonal in the metric (a light joint with a heavy rotor, e.g. a wrist roll, is not free) */
+    int inertia_weighted;                /* 1: the minimum-norm inverse of redundant groups in the metric M = D11 + diag(armature)
+                                            of their joints (least kinetic energy: heavy joints such as the torso move least); 0: M = I */
 } ifpc_gains_t;
 
 /* References of one tick (motion generator output). Poses and twists of extremities are relative to B, in B axes. */
@@ -194,10 +217,11 @@ typedef struct {
     double b[IFPC_DIM_MAX];
     double x[IFPC_DIM_MAX];
     double work[2 * IFPC_DIM_MAX * IFPC_DIM_MAX + 4 * IFPC_DIM_MAX];
+    double chol[IFPC_NJ * IFPC_NJ];      /* Cholesky factor of the metric of a redundant group */
     int iwork[IFPC_DIM_MAX];
 } ifpc_state_t;
 
-/* Fills g with the default gains: critically damped PDs at 10 rad/s, a triple pole at 5 rad/s for the force PID, rcond thresholds 1e-3 / 2e-3. */
+/* Fills g with the default gains: critically damped PDs at 10 rad/s, a triple pole at 5 rad/s for the force PID, rcond thresholds 1e-3 / 2e-3; joint-limit avoidance in bands of 10 % of each joint's range (IFPC_LIMIT_BAND, IFPC_LIMIT_KP, IFPC_LIMIT_WEIGHT); redundancy resolved in the metric D11 + diag(IFPC_ARMATURE). */
 void ifpc_gains_default(ifpc_gains_t *g);
 
 /* Prepares st for period dt (0 < dt < 1 s) and the given second foot (extremity index, or -1 for none): derives the support chain from base_jac, the extremity groups and the posture joints; returns IFPC_OK, IFPC_BAD_ARG or IFPC_BAD_MODEL. */

@@ -115,21 +115,30 @@ int ifpc_la_chol(int n, double *a)
     return 0;
 }
 
-void ifpc_la_chol_solve(int n, const double *l, double *b)
+void ifpc_la_chol_solve_l(int n, const double *l, double *b, int trans)
 {
     int i, j;
-    for (i = 0; i < n; ++i) {
-        double s = b[i];
-        for (j = 0; j < i; ++j)
-            s -= l[i * n + j] * b[j];
-        b[i] = s * l[i * n + i];
+    if (!trans) {
+        for (i = 0; i < n; ++i) {
+            double s = b[i];
+            for (j = 0; j < i; ++j)
+                s -= l[i * n + j] * b[j];
+            b[i] = s * l[i * n + i];
+        }
+    } else {
+        for (i = n - 1; i >= 0; --i) {
+            double s = b[i];
+            for (j = i + 1; j < n; ++j)
+                s -= l[j * n + i] * b[j];
+            b[i] = s * l[i * n + i];
+        }
     }
-    for (i = n - 1; i >= 0; --i) {
-        double s = b[i];
-        for (j = i + 1; j < n; ++j)
-            s -= l[j * n + i] * b[j];
-        b[i] = s * l[i * n + i];
-    }
+}
+
+void ifpc_la_chol_solve(int n, const double *l, double *b)
+{
+    ifpc_la_chol_solve_l(n, l, b, 0);
+    ifpc_la_chol_solve_l(n, l, b, 1);
 }
 
 double ifpc_la_norm1(int m, int n, const double *a)

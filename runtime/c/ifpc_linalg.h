@@ -38,6 +38,9 @@ void ifpc_la_lu_solve(int n, const double *lu, const int *piv, double *b, int tr
 /* Cholesky factorisation A = L L^T of the symmetric n x n matrix a (lower triangle read), in place: L strictly below the diagonal, 1 / L_jj on it, 0 above; returns 0, or 1 if A is not positive definite. */
 int ifpc_la_chol(int n, double *a);
 
+/* Solves L x = b (trans = 0) or L^T x = b (trans = 1) in place in b[n] with the factor of ifpc_la_chol. */
+void ifpc_la_chol_solve_l(int n, const double *l, double *b, int trans);
+
 /* Solves L L^T x = b in place in b[n] with the factor of ifpc_la_chol. */
 void ifpc_la_chol_solve(int n, const double *l, double *b);
 

@@ -222,6 +222,134 @@ def test_a_null_space_posture_talos(talos):
     assert np.abs(jac @ diff).max() < 1e-9           # ... without disturbing the hands
 
 
+def _hands_group(c: Controller, theta, dtheta):
+    """(joint indices, stacked 12 x n Jacobian) of Talos' hands group, from the model functions."""
+    t = c.model.terms(theta, dtheta)
+    cols = sorted(set(c.extremity_joints["right_hand"]) | set(c.extremity_joints["left_hand"]))
+    hands = [c.extremity_names.index("right_hand"), c.extremity_names.index("left_hand")]
+    jac = np.vstack([t["ext_jac"][6 * e:6 * e + 6] for e in hands])[:, cols]
+    return cols, jac
+
+
+def _null_basis(jac):
+    u, sv, vt = np.linalg.svd(jac)
+    return vt[np.sum(sv > 1e-10 * sv[0]):].T
+
+
+@pytest.mark.parametrize("inertia", [True, False])
+def test_a_null_space_metric(talos, inertia):
+    """Of all the accelerations that realise the hands' tasks, the controller takes the one closest to
+    the posture term dd0 in the metric W = D11 + diag(armature) (least kinetic energy; W = I without
+    inertia weighting): N^T W (ddtheta - dd0) = 0 over the group's joints, N a basis of null(J)."""
+    c, m = talos, talos.model
+    g = c.default_gains()
+    g.inertia_weighted = inertia
+    c.gains = g
+    try:
+        rng = np.random.default_rng(8)
+        for _ in range(5):
+            theta, dtheta = random_state(c, rng, spread=0.1)
+            c.reset(theta, dtheta)
+            ref = random_reference(c, rng)
+            ref.posture = theta.copy()  # at the posture: no joint-limit push, unit limit weights
+            res = c.tick(theta, dtheta, ref)
+            assert res.status == Status.OK and not (res.flags & Flag.EXT_DAMPED)
+            cols, jac = _hands_group(c, theta, dtheta)
+            dd0 = -g.kJ_v[cols] * dtheta[cols]
+            w = m.mass_matrix(theta)[np.ix_(cols, cols)] + np.diag(g.armature[cols]) if inertia else np.eye(len(cols))
+            n = _null_basis(jac)
+            assert n.shape[1] == len(cols) - 12
+            opt = n.T @ w @ (res.ddtheta_ref[cols] - dd0)
+            assert np.abs(opt).max() < 1e-8 * max(1.0, np.abs(res.ddtheta_ref).max()), opt
+    finally:
+        c.gains = c.default_gains()
+
+
+def test_a_joint_limit_avoidance(talos):
+    """An elbow 0.02 rad from its limit (inside its band) is pushed away in the null space and weighted out
+    of the task, which the other joints carry: the hands' accelerations are those without avoidance."""
+    c = talos
+    g0 = c.default_gains()
+    j = c.joint_names.index("arm_right_4_joint")
+    band = 0.1 * (c.theta_max - c.theta_min)
+    np.testing.assert_allclose(g0.limit_band, band)
+    theta = c.posture.copy()
+    theta[j] = c.theta_max[j] - 0.02
+    dtheta = np.zeros(c.nj)
+    cols, jac = _hands_group(c, theta, dtheta)
+    out = {}
+    try:
+        for name, kl, wl in (("off", 0.0, 0.0), ("push", g0.kL_p[j], 0.0), ("on", g0.kL_p[j], g0.limit_weight)):
+            g = c.default_gains()
+            g.kL_p[:] = kl
+            g.limit_weight = wl
+            c.gains = g
+            c.reset(theta)
+            ref = c.hold_reference()
+            ref.posture = c.posture.copy()  # the elbow's posture reference is 0.5 rad away: the band is not capped
+            res = c.tick(theta, dtheta, ref)
+            assert res.status == Status.OK
+            out[name] = res.ddtheta_ref
+    finally:
+        c.gains = c.default_gains()
+    # the elbow's null-space target: the posture PD plus the push, away from the limit
+    dd0 = g0.kJ_p[j] * (c.posture[j] - theta[j]) - g0.kL_p[j] * (band[j] - 0.02)
+    for name in ("push", "on"):
+        np.testing.assert_allclose(jac @ out[name][cols], jac @ out["off"][cols], atol=1e-9)  # tasks unchanged
+    assert out["push"][j] < out["off"][j] - 1.0                 # pushed away from the upper limit
+    assert abs(out["on"][j] - dd0) < 0.2 * abs(out["push"][j] - dd0)  # weighted out: it keeps its target
+
+
+def test_limit_gains_are_checked(talos):
+    c = talos
+    c.reset(c.posture)
+    for field, value in (("limit_band", -0.1), ("limit_band", 10.0), ("kL_p", np.nan), ("armature", -1.0),
+                         ("limit_weight", -1.0)):
+        g = c.default_gains()
+        if isinstance(getattr(g, field), np.ndarray):
+            getattr(g, field)[12] = value
+        else:
+            setattr(g, field, value)
+        c.gains = g
+        assert c.tick(c.posture, np.zeros(c.nj), c.hold_reference()).status == Status.BAD_ARG, field
+    c.gains = c.default_gains()
+    g = c.gains
+    g.limit_band = None   # None: the C default
+    c.gains = g
+    np.testing.assert_array_equal(c.gains.limit_band, c.default_gains().limit_band)
+
+
+@pytest.mark.slow
+def test_b_talos_one_foot_on_the_rigid_robot(talos):
+    """The whole talos-one-foot scenario (18 s) on the rigid robot with perfect joint tracking, the swing
+    foot's S-frame reference moved into B with the base twist and its acceleration differenced over a
+    tick (as the MuJoCo harness does): every tick OK, the joints >= 0.1 rad inside their limits through
+    the hand circles, hands and lifted foot within 1 mm of their references."""
+    from ifpc.runtime.motion import controller_reference, scenario
+
+    c, m = talos, talos.model
+    sc = scenario("talos-one-foot", m)
+    c.reset(sc.theta0)
+    theta, dtheta, prev = sc.theta0.copy(), np.zeros(c.nj), None
+    margin, err_hand, err_foot = np.inf, 0.0, 0.0
+    refs = sc.sample_many(sc.times())
+    for r in refs:
+        _, jb = m.base_pose(theta)
+        tw = jb @ dtheta
+        base_acc = None if prev is None else (tw - prev) / sc.dt
+        prev = tw
+        res = c.tick(theta, dtheta, controller_reference(r, m, theta, dtheta, base_acc=base_acc))
+        assert res.status == Status.OK, (r.t, res.status)
+        margin = min(margin, np.min(np.minimum(theta - c.theta_min, c.theta_max - theta)))
+        if r.t >= 4.0:
+            err_hand = max(err_hand, np.abs(res.ext_err[:2, :3]).max())
+        if r.t >= 3.5:
+            err_foot = max(err_foot, np.abs(res.ext_err[2, :3]).max())
+        theta, dtheta = step_rigid(theta, dtheta, res.ddtheta_ref, sc.dt)
+    assert margin > 0.1, margin
+    assert err_hand < 1e-3 and err_foot < 1e-3, (err_hand, err_foot)
+
+
 # -- torque mode, eq. 13 ------------------------------------------------------------------
 
 def test_torque_mode(ctl):

@@ -215,12 +215,25 @@ def test_talos_one_foot_plan(scenarios, compiled):
         f = sc.sample(t).extremities["left_foot"]
         np.testing.assert_allclose(f.pos - foot0.pos, [0, 0, 0.05], atol=1e-12)
         np.testing.assert_allclose(f.vel, 0.0, atol=1e-12)
-    # hands still until 4 s, then circles
+    # hands still until 4 s, then 5 cm circles in the x-z plane of B, the start their lowest point
+    ts = np.linspace(5.5, 18.0, 2001)
     for hand in ("right_hand", "left_hand"):
         p0 = model.extremity(hand, sc.theta0, np.zeros(model.nj)).pose[:3, 3]
         np.testing.assert_allclose(sc.sample(3.9).extremities[hand].pos, p0, atol=1e-15)
-        d = sc.sample(7.0).extremities[hand].pos - p0
-        assert np.hypot(d[0], d[2]) == pytest.approx(0.05, abs=1e-12)
+        p = sc.extremities[hand].pos.derivs(ts)[0] - (p0 + [0.0, 0.0, 0.05])
+        np.testing.assert_allclose(np.hypot(p[:, 0], p[:, 2]), 0.05, atol=1e-12)
+        np.testing.assert_allclose(p[:, 1], 0.0, atol=1e-15)
+        np.testing.assert_allclose(sc.sample(7.0).extremities[hand].pos, p0, atol=1e-12)   # two turns later
+        e = sc.sample(7.0 + 1.5 / 4).extremities[hand]  # a quarter turn: behind the centre, moving up (as in paper)
+        np.testing.assert_allclose(e.pos - p0, [-0.05, 0.0, 0.05], atol=1e-12)
+        assert e.vel[2] > 0 and abs(e.vel[0]) < 1e-12
+    # the arms' null-space posture: theta0, blended over [0, 1.9] s into a planned one (hand chains only)
+    moved = {model.joint_names[j] for j in np.flatnonzero(np.abs(sc.posture_target - sc.theta0) > 1e-9)}
+    chains = {model.joint_names[j] for h in ("right_hand", "left_hand") for j in model.extremity_joints[h]}
+    assert moved and moved <= chains
+    np.testing.assert_array_equal(sc.sample(0.0).posture, sc.theta0)
+    np.testing.assert_allclose(sc.sample(1.9).posture, sc.posture_target, atol=1e-15)
+    np.testing.assert_allclose(sc.sample(12.0).posture, sc.posture_target, atol=1e-15)
 
 
 # ----------------------------------------------------------------------------- eq. 3-6
@@ -429,6 +442,37 @@ def test_controller_reference_layout(scenarios, compiled, name):
     e = sc.sample(7.0).extremities[m.extremity_names[0]]
     rows = [0, 2, 4] if m.planar else list(range(6))
     np.testing.assert_allclose(r.ext_vel[0], e.twist[rows])
+
+
+def test_controller_reference_with_the_measured_base(scenarios, compiled):
+    """What the MuJoCo harness gives (ifpc.sim): the S-frame swing foot is moved into B with the measured
+    base pose, twist and acceleration (not the kinematic ones); B-frame hands are passed as they are; the
+    posture is the sample's unless given."""
+    from ifpc.runtime.motion import controller_reference, extremity_in_base
+
+    sc, m = scenarios["talos-one-foot"], compiled("talos_rf")
+    mr = sc.sample(6.3)
+    rng = np.random.default_rng(4)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = _rot([0.1, 1.0, 0.2], 0.05), [0.01, -0.02, 0.9]
+    tw, ac = rng.normal(0.0, 0.2, 6), rng.normal(0.0, 1.0, 6)
+    th = sc.theta0 + 0.3  # a state the measured base does not agree with: it must not be used
+    ref = controller_reference(mr, m, th, np.zeros(m.nj), base_pose=T, base_twist=tw, base_acc=ac)
+    f = m.extremity_names.index("left_foot")
+    e = extremity_in_base(mr.extremities["left_foot"], T, tw, ac)
+    np.testing.assert_allclose(ref.ext_pose[f, :3, :3], e.rot, atol=1e-15)
+    np.testing.assert_allclose(ref.ext_pose[f, :3, 3], e.pos, atol=1e-15)
+    np.testing.assert_allclose(ref.ext_vel[f], e.twist, atol=1e-15)
+    np.testing.assert_allclose(ref.ext_acc[f], e.accel, atol=1e-15)
+    h = m.extremity_names.index("right_hand")
+    np.testing.assert_allclose(ref.ext_pose[h, :3, 3], mr.extremities["right_hand"].pos, atol=0)
+    np.testing.assert_allclose(ref.ext_acc[h], mr.extremities["right_hand"].accel, atol=0)
+    np.testing.assert_array_equal(ref.posture, mr.posture)
+    np.testing.assert_array_equal(controller_reference(mr, m, base_pose=T, base_twist=tw, posture=th).posture, th)
+    # without base_acc the base is taken at rest (acceleration 0)
+    still = controller_reference(mr, m, base_pose=T, base_twist=tw)
+    np.testing.assert_allclose(still.ext_acc[f], extremity_in_base(mr.extremities["left_foot"], T, tw).accel,
+                               atol=1e-15)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -3,8 +3,8 @@ with the IFPC controller, the files they write, and the one-line errors for bad 
 
 from __future__ import annotations
 
-import importlib.util
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -58,11 +58,33 @@ def test_bad_numbers(tmp_path, capsys, flag, value):
     assert rc == 2 and err.startswith(f"ifpc: {flag} must be") and len(err.strip().splitlines()) == 1
 
 
-@pytest.mark.skipif(importlib.util.find_spec("imageio_ffmpeg") is not None, reason="imageio-ffmpeg is installed")
-def test_video_without_encoder_is_one_line(tmp_path, capsys):
+def test_video_without_encoder_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import fails as if not installed
     rc, out, err = _cli(capsys, "paper", "--out", tmp_path / "o", "--duration", "0.1", "--video", "--quiet")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "imageio-ffmpeg" in err
     assert not (tmp_path / "o" / "log.csv").exists()
+
+
+def test_video_is_an_mp4_with_the_overlay(tmp_path, capsys):
+    """`ifpc sim paper --video`: 0.3 s at 25 fps is 8 frames (t = 0, 0.04, ..., 0.28) of 640 x 480,
+    H.264, readable back, of a lit scene (not blank) with the red ground-force arrow and ZMP drawn."""
+    imageio = pytest.importorskip("imageio")
+    rc, out, err = _cli(capsys, "paper", "--out", tmp_path, "--duration", "0.3", "--video", "--quiet")
+    assert rc == 0, err
+    path = tmp_path / "video.mp4"
+    assert path.stat().st_size > 5000
+    reader = imageio.get_reader(path, format="FFMPEG")
+    try:
+        assert reader.get_meta_data()["codec"] == "h264" and reader.get_meta_data()["fps"] == 25.0
+        frames = np.array([f for f in reader])
+    finally:
+        reader.close()
+    assert frames.shape == (8, 480, 640, 3)
+    assert frames.std() > 10.0                               # a rendered scene, not a constant image
+    r, g, b = (frames[..., i].astype(int) for i in range(3))
+    red = (r > 150) & (g < 80) & (b < 80)                   # the force arrow and the measured ZMP
+    assert red.sum(axis=(1, 2)).min() > 50
+    assert "[video.mp4](video.mp4): 8 frames at 25 fps" in (tmp_path / "report.md").read_text()
 
 
 # ----------------------------------------------------------------------------- shortened runs
