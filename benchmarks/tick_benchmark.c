@@ -13,6 +13,7 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 #include <stdlib.h>
 #include <time.h>
 
@@ -59,6 +60,8 @@ int main(int argc, char **argv)
     if (n < 1 || n > MAX_TICKS)
         n = 10000;
     ifpc_gains_default(&gains);
+    if (argc > 2 && strcmp(argv[2], "plain") == 0)
+        gains.inertia_weighted = 0; /* redundancy in the plain (joint-space) metric */
     ifpc_model_vector(2, theta);
     if (ifpc_init(&st, dt, -1) != IFPC_OK || ifpc_reset(&st, theta, 0) != IFPC_OK) {
         fprintf(stderr, "init/reset failed\n");

@@ -48,10 +48,11 @@ def main(argv=None) -> int:
     ap.add_argument("--cc", default="gcc")
     ap.add_argument("--opt", default="-O2", help="optimisation flags, e.g. \"-O2 -march=native\"")
     ap.add_argument("--ticks", type=int, default=10000)
+    ap.add_argument("--plain-metric", action="store_true", help="resolve redundancy in the joint-space metric (gains.inertia_weighted = 0)")
     args = ap.parse_args(argv)
     exe = build(Path(args.folder).resolve(), args.cc, args.opt)
-    print(f"{args.cc} {args.opt}")
-    return subprocess.run([str(exe), str(args.ticks)]).returncode
+    print(f"{args.cc} {args.opt}{' (plain metric)' if args.plain_metric else ''}")
+    return subprocess.run([str(exe), str(args.ticks)] + (["plain"] if args.plain_metric else [])).returncode
 
 
 if __name__ == "__main__":
