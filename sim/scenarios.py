@@ -479,6 +479,18 @@ def notes(name: str, m: dict) -> list[str]:
             "0.025 (1 + z_G pi^2 / 9.81) ~ 4.3-4.5 cm about the initial CoM (a few mm from RF), up to ~4.7 cm "
             "with the ddz_G term: this reference cannot give the paper's 3.5 cm. The paper's robot presumably moved "
             "its CoM with less than eq. 21's amplitude (or lower); the paper does not say.")
+        tr = m.get("tracking", {})
+        if all(k in tr and "0-12 s" in tr[k] and "12-18 s" in tr[k] for k in ("fx", "fz", "ty")):
+            rms = {k: (tr[k]["0-12 s"]["rms"], tr[k]["12-18 s"]["rms"]) for k in ("fx", "fz", "ty")}
+            out.append(
+                f"Ground wrench, RMS(measured - desired) over 0-12 s / 12-18 s: fx {rms['fx'][0]:.2f} / {rms['fx'][1]:.2f} N, "
+                f"fz {rms['fz'][0]:.2f} / {rms['fz'][1]:.2f} N, ty {rms['ty'][0]:.2f} / {rms['ty'][1]:.2f} N m. "
+                "The paper's Figs. 7-9 (real HRP-2, ankle force sensor) show the measured signals following the "
+                "desired ones with sensor noise and visible deviations, which the paper attributes to the compliance "
+                "of the foot-ground contact and finds larger after t = 12 s, when the robot 'bounces a little forward "
+                "and backwards'; it gives no numbers. Here the sensors are noiseless and MuJoCo's contact is stiff, so "
+                "the errors are a few tenths of a newton, and they do not grow after 12 s: the rigid-contact "
+                "assumption of eq. 15 holds much better in simulation than on the real foot.")
         out.append("The hands' convergence time is measured from t = 4 s with a 1 cm threshold. The motion "
                    "generator ramps the circle in over [4, 5.5] s from the hands' current pose, so there is no "
                    "initial error to converge from (the paper's Fig. 5 transient came from switching the PD on "
