@@ -12,8 +12,8 @@ For each robot (generated/<name>/, and a float folder derived on the fly with `i
     -std=c99 -Wall -Wextra -Werror -pedantic -Wdouble-promotion -Wconversion -Wfloat-conversion
     -Werror=vla -ffunction-sections -fdata-sections -fstack-usage -fcallgraph-info=su
 
-it compiles every src/*.c of the folder and runtime/c/*.c (when the runtime accepts that real
-type), links a minimal image (firmware/image_main.c: the application's buffers plus a loop
+it compiles every src/*.c of the folder and runtime/c/*.c (with -DIFPC_REAL=float for a float
+folder: the runtime builds in either real type), links a minimal image (firmware/image_main.c: the application's buffers plus a loop
 calling <prefix>_terms or ifpc_tick; --gc-sections, newlib-nano's libm) and reports .text,
 .data and .bss of the objects and of the image, the caller-owned struct sizes and the worst
 stack use. The firmware rules it checks (any violation: exit code 1):
@@ -33,9 +33,10 @@ stack use. The firmware rules it checks (any violation: exit code 1):
   reentrant  the objects call only each other, <math.h> functions, the compiler's run-time
              helpers (__aeabi_*) and memcpy/memset/memmove: together with "globals", every
              function is reentrant (all state is in caller-owned arguments);
-  float      a float build does no double arithmetic: its generated objects call no double
-             helper (__aeabi_d*, software double on the single-precision FPU) and no double
-             <math.h> function (sin, cos, ...), so nothing was promoted to double.
+  float      a float build does no double arithmetic: its objects (generated code and runtime)
+             call no double helper (__aeabi_d*, software double on the single-precision FPU)
+             and no double <math.h> function (sin, cos, sqrt, ...), so nothing was promoted to
+             double.
 
 Objects are cached by content (source, headers, compiler, flags) under $IFPC_CACHE_DIR/firmware
 (default ~/.cache/ifpc/firmware), so a second run takes seconds.
@@ -557,12 +558,12 @@ def check_rules(objs: list[Obj], gen_src: list[Path], rt_src: list[Path], includ
         elif sym not in ALLOWED_EXTERNAL and not sym.startswith(ALLOWED_PREFIXES):
             violations.append(f"reentrant: the objects call '{sym}' (not a math, memory or compiler helper function)")
     if real == "float":
-        gen_undefined = {sym for o in objs if o.kind == "generated" for t, sym, _ in nm(o.obj) if t == "U"}
-        doubles = sorted(sym for sym in gen_undefined
+        float_undefined = {sym for o in objs if o.kind in ("generated", "runtime") for t, sym, _ in nm(o.obj) if t == "U"}
+        doubles = sorted(sym for sym in float_undefined
                          if sym.startswith(("__aeabi_d", "__aeabi_f2d", "__aeabi_i2d", "__aeabi_ui2d", "__aeabi_l2d"))
                          or sym in {f for f in _MATH})
         for sym in doubles:
-            violations.append(f"float: the float generated code calls {sym} (double arithmetic)")
+            violations.append(f"float: the float code calls {sym} (double arithmetic)")
     for a in sorted(a for a, cs in graph.items() if any(c.startswith("__indirect_call") for c in cs)):
         violations.append(f"recursion: {a} makes an indirect call (the call graph cannot be checked)")
     cyc = find_cycle(graph, defined)
@@ -631,12 +632,7 @@ def runtime_supports(folder: Path, real: str) -> str:
     """'built' if the runtime sources exist and accept this real type, else the reason."""
     if not (RUNTIME_C / "ifpc.c").is_file():
         return "absent (runtime/c/ifpc.c not found)"
-    if real == "double":
-        return "built"
-    text = (RUNTIME_C / "ifpc.c").read_text()
-    if "ifpc_check_real_is_double" in text:
-        return "not built: runtime/c is double-only (ifpc.c: ifpc_check_real_is_double)"
-    return "built"
+    return "built"  # double, or float with -DIFPC_REAL=float
 
 
 def build(robot: str, real: str, build_dir: Path, jobs: int) -> Build:
@@ -646,7 +642,7 @@ def build(robot: str, real: str, build_dir: Path, jobs: int) -> Build:
     name, upper = manifest["robot"]["name"], manifest["robot"]["name"].upper()
     b = Build(robot, real, str(folder))
     out = build_dir / f"{robot}-{real}"
-    defines = [f"-DIFPC_PREFIX={name}", f"-DIFPC_PREFIX_UC={upper}"]
+    defines = [f"-DIFPC_PREFIX={name}", f"-DIFPC_PREFIX_UC={upper}"] + (["-DIFPC_REAL=float"] if real == "float" else [])
     gen_src = sorted((folder / "src").glob("*.c"))
     b.runtime = runtime_supports(folder, real)
     rt_src = sorted(RUNTIME_C.glob("*.c")) if b.runtime == "built" else []
@@ -682,7 +678,7 @@ def build(robot: str, real: str, build_dir: Path, jobs: int) -> Build:
     img_dir = out / "image"
     img_dir.mkdir(parents=True, exist_ok=True)
     elf = img_dir / f"{name}_{real}.elf"
-    img_real = "double" if with_rt else real
+    img_real = real
     main_obj = img_dir / "image_main.o"
     run([tool("gcc"), *CPU, "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", *defines,
          f"-DFW_REAL={img_real}", f"-DFW_WITH_RUNTIME={int(with_rt)}", f"-I{folder / 'include'}", f"-I{RUNTIME_C}",

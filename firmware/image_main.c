@@ -4,8 +4,8 @@
  * image takes (flash, RAM, the library functions pulled in) and to check the linked symbols.
  * It is never run. The application owns every buffer, here as file-scope statics (.bss).
  *
- * Defines: IFPC_PREFIX, IFPC_PREFIX_UC (the folder's prefix, as for the runtime),
- * FW_REAL (double or float: the folder's real type), FW_WITH_RUNTIME (0 or 1).
+ * Defines: IFPC_PREFIX, IFPC_PREFIX_UC (the folder's prefix, as for the runtime; IFPC_REAL=float
+ * for a float folder), FW_REAL (double or float: the folder's real type), FW_WITH_RUNTIME (0 or 1).
  */
 #if FW_WITH_RUNTIME
 #include "ifpc.h"
@@ -36,7 +36,7 @@ void fw_entry(void)
 {
 #if FW_WITH_RUNTIME
     ifpc_gains_default(&fw_gains);
-    if (ifpc_init(&fw_state, 0.005, -1) != IFPC_OK || ifpc_reset(&fw_state, fw_theta, fw_dtheta) != IFPC_OK)
+    if (ifpc_init(&fw_state, (FW_REAL)0.005, -1) != IFPC_OK || ifpc_reset(&fw_state, fw_theta, fw_dtheta) != IFPC_OK)
         fw_sink = -1;
     ifpc_ref_hold(&fw_state, &fw_ref);
     for (;;)

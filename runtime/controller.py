@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .load import Model, build_shared, folder_hash
+from .load import REALS, Model, build_shared, folder_hash
 
 RUNTIME_C = Path(__file__).resolve().parent / "c"
 DEFAULT_DT = 0.005
@@ -201,8 +201,12 @@ class Controller:
         if not manifest_path.is_file():
             raise FileNotFoundError(f"{self.folder}: no MANIFEST.json (not a folder written by `ifpc derive`)")
         self.manifest = json.loads(manifest_path.read_text())
-        if self.manifest.get("real", "double") != "double":
-            raise ValueError(f"{self.folder}: the controller runs on double builds only")
+        #: the folder's C real type, "double" or "float" (the runtime is then compiled with -DIFPC_REAL=float:
+        #: every struct field is float, inputs are rounded to float32, outputs widened to float64)
+        self.real: str = self.manifest.get("real", "double")
+        if self.real not in REALS:
+            raise ValueError(f"{self.folder}: unknown real type {self.real!r} in MANIFEST.json (expected double or float)")
+        self._creal, self._dtype = REALS[self.real]
         robot = self.manifest["robot"]
         self.name: str = robot["name"]
         self.nj: int = robot["nj"]
@@ -228,7 +232,7 @@ class Controller:
         self._ref_c = self._ref_t()
         self._out_c = self._out_t()
         self._views = {s: {f[0]: np.ctypeslib.as_array(getattr(obj, f[0])) for f in obj._fields_
-                           if f[1] not in (ctypes.c_int, ctypes.c_uint, ctypes.c_double)}
+                           if f[1] not in (ctypes.c_int, ctypes.c_uint, ctypes.c_double, ctypes.c_float)}
                        for s, obj in (("gains", self._gains_c), ("ref", self._ref_c), ("out", self._out_c))}
 
         if second_foot == "auto":
@@ -246,6 +250,8 @@ class Controller:
     # -- build -------------------------------------------------------------------
     def _build(self) -> Path:
         extra = (f"-DIFPC_PREFIX={self.name}", f"-DIFPC_PREFIX_UC={self.name.upper()}")
+        if self.real == "float":
+            extra += ("-DIFPC_REAL=float",)
         runtime_sources = sorted(RUNTIME_C.glob("*.c"))
         h = hashlib.sha256(folder_hash(self.folder, extra).encode())
         for p in sorted(RUNTIME_C.glob("*.[ch]")):
@@ -255,7 +261,7 @@ class Controller:
         return build_shared(sources, [self.folder / "include", RUNTIME_C], f"ifpc_ctl_{self.name}", h.hexdigest()[:24], extra)
 
     def _bind(self) -> None:
-        L, vp, dp = self.lib, ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)
+        L, vp, dp = self.lib, ctypes.c_void_p, ctypes.POINTER(self._creal)
         L.ifpc_sizeof.argtypes, L.ifpc_sizeof.restype = [ctypes.c_int], ctypes.c_size_t
         L.ifpc_layout.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_char_p),
                                   ctypes.POINTER(ctypes.c_size_t), ctypes.POINTER(ctypes.c_size_t)]
@@ -263,7 +269,7 @@ class Controller:
         L.ifpc_dim.argtypes, L.ifpc_dim.restype = [ctypes.c_int], ctypes.c_int
         L.ifpc_model_vector.argtypes, L.ifpc_model_vector.restype = [ctypes.c_int, dp], ctypes.c_int
         L.ifpc_gains_default.argtypes, L.ifpc_gains_default.restype = [vp], None
-        L.ifpc_init.argtypes, L.ifpc_init.restype = [vp, ctypes.c_double, ctypes.c_int], ctypes.c_int
+        L.ifpc_init.argtypes, L.ifpc_init.restype = [vp, self._creal, ctypes.c_int], ctypes.c_int
         L.ifpc_reset.argtypes, L.ifpc_reset.restype = [vp, dp, dp], ctypes.c_int
         L.ifpc_ref_hold.argtypes, L.ifpc_ref_hold.restype = [vp, vp], None
         L.ifpc_tick.argtypes = [vp, vp, dp, dp, dp, vp, vp]
@@ -275,15 +281,15 @@ class Controller:
             raise RuntimeError(f"{self.library_path}: compiled dimensions {dims} differ from the manifest")
         vecs = []
         for i in range(3):
-            v = np.zeros(self.nj)
+            v = np.zeros(self.nj, dtype=self._dtype)
             L.ifpc_model_vector(i, self._ptr(v))
-            vecs.append(v)
+            vecs.append(v.astype(np.float64))
         #: lower and upper joint limits and the configured posture, from the generated header
         self.theta_min, self.theta_max, self.posture = vecs
 
     def _struct_types(self):
         nj, nt, ne1 = self.nj, self.nt, max(self.ne, 1)
-        d = ctypes.c_double
+        d = self._creal
 
         class GainsT(ctypes.Structure):
             _fields_ = [("kF_v", d * nt), ("kF_p", d * nt), ("kF_i", d * nt),
@@ -390,14 +396,14 @@ class Controller:
     # -- memory ------------------------------------------------------------------
     def _vec(self, x, what: str, n: int | None = None) -> np.ndarray:
         n = self.nj if n is None else n
-        a = np.ascontiguousarray(x, dtype=np.float64)
+        a = np.ascontiguousarray(x, dtype=self._dtype)  # float folders: rounded to float32
         if a.shape != (n,):
             raise ValueError(f"{what}: expected shape ({n},), got {a.shape}")
         return a
 
-    @staticmethod
-    def _ptr(a: np.ndarray):
-        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    def _ptr(self, a: np.ndarray):
+        assert a.dtype == self._dtype and a.flags.c_contiguous
+        return a.ctypes.data_as(ctypes.POINTER(self._creal))
 
     def reset(self, theta0, dtheta0=None) -> None:
         """Restart the memory at (theta0, dtheta0): references = state, integrals = 0, single support."""
@@ -456,7 +462,7 @@ class Controller:
         self._fill_ref(ref, phase)
         bp = None
         if base_pose is not None:
-            bp = np.ascontiguousarray(base_pose, dtype=np.float64).reshape(16)
+            bp = np.ascontiguousarray(base_pose, dtype=self._dtype).reshape(16)
         self.lib.ifpc_tick(self._state, ctypes.byref(self._gains_c), self._ptr(t), self._ptr(d),
                            None if bp is None else self._ptr(bp), ctypes.byref(self._ref_c), ctypes.byref(self._out_c))
         o, v = self._out_c, self._views["out"]

@@ -6,7 +6,8 @@
 #
 # What a firmware project takes from a generated folder: include/<prefix>.h and
 # src/<prefix>_terms.c (the one model function the runtime calls), plus runtime/c/ifpc.c,
-# ifpc_linalg.c and their headers, compiled with IFPC_PREFIX=<prefix> and IFPC_PREFIX_UC=<PREFIX>.
+# ifpc_linalg.c and their headers, compiled with IFPC_PREFIX=<prefix> and IFPC_PREFIX_UC=<PREFIX>
+# (and IFPC_REAL=float for a folder derived with `ifpc derive --real float`, from its MANIFEST.json).
 cmake_minimum_required(VERSION 3.13)
 project(ifpc_firmware_loop C)
 
@@ -23,6 +24,18 @@ if(NOT _n EQUAL 1)
 endif()
 get_filename_component(IFPC_PREFIX "${_ifpc_headers}" NAME_WE)
 string(TOUPPER "${IFPC_PREFIX}" IFPC_PREFIX_UC)
+
+# The folder's real type (MANIFEST.json "real"): the runtime is compiled in the same one.
+file(READ "${IFPC_FOLDER}/MANIFEST.json" _ifpc_manifest)
+if(_ifpc_manifest MATCHES "\"real\": *\"([a-z]+)\"")
+  set(IFPC_REAL "${CMAKE_MATCH_1}")
+else()
+  set(IFPC_REAL double)
+endif()
+if(NOT IFPC_REAL STREQUAL "double" AND NOT IFPC_REAL STREQUAL "float")
+  message(FATAL_ERROR "${IFPC_FOLDER}/MANIFEST.json: unknown real type ${IFPC_REAL}")
+endif()
+message(STATUS "IFPC folder ${IFPC_FOLDER}: ${IFPC_PREFIX}, ${IFPC_REAL}")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "build type" FORCE)
@@ -49,7 +62,7 @@ endif()
 # The runtime, compiled for this robot.
 add_library(ifpc_runtime STATIC "${IFPC_RUNTIME}/ifpc.c" "${IFPC_RUNTIME}/ifpc_linalg.c")
 target_include_directories(ifpc_runtime PUBLIC "${IFPC_RUNTIME}")
-target_compile_definitions(ifpc_runtime PUBLIC IFPC_PREFIX=${IFPC_PREFIX} IFPC_PREFIX_UC=${IFPC_PREFIX_UC})
+target_compile_definitions(ifpc_runtime PUBLIC IFPC_PREFIX=${IFPC_PREFIX} IFPC_PREFIX_UC=${IFPC_PREFIX_UC} IFPC_REAL=${IFPC_REAL})
 target_link_libraries(ifpc_runtime PUBLIC ${IFPC_PREFIX})
 
 set(IFPC_WARNINGS -Wall -Wextra -Werror -pedantic -Werror=vla)

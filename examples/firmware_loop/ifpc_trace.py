@@ -13,14 +13,16 @@ references of that tick (motion generator output). Replaying it is open loop: th
 tick after tick, whatever the outputs - so the C program and the Python-driven runtime can be
 compared number for number.
 
-Binary format (native byte order, IEEE-754 doubles; main.c reads it):
+Binary format (native byte order, IEEE-754 doubles; main.c reads it; a float build rounds them):
 
-    header, 64 bytes:  char magic[8] = "IFPCTRC1"
+    header, 64 bytes:  char magic[8] = "IFPCTRC2"
                        int32 nj, nt, ne, ticks, second_foot (-1: none), has_base_pose, 0, 0
                        double dt, then zero padding to 64 bytes
     reset state:       double theta0[nj], dtheta0[nj]
-    gains:             double kF_v[nt], kF_p[nt], kF_i[nt], kP_v[ne][nt], kP_p[ne][nt], kJ_v[nj],
-                       kJ_p[nj], kC_p[nt], rcond_support, rcond_ext, limit_tol, integrate_measured
+    gains:             every field of ifpc_gains_t in struct order (ints as doubles):
+                       double kF_v[nt], kF_p[nt], kF_i[nt], kP_v[ne][nt], kP_p[ne][nt], kJ_v[nj],
+                       kJ_p[nj], kC_p[nt], rcond_support, rcond_ext, limit_tol, integrate_measured,
+                       kL_p[nj], limit_band[nj], limit_weight, armature[nj], inertia_weighted
     each tick:         double t, phase (0 single, 1 double),
                        theta[nj], dtheta[nj], base_pose[16] (B in S, row-major; zeros if none),
                        Q[nt], iQ[nt], iiQ[nt], ext_pose[ne][16], ext_vel[ne][nt], ext_acc[ne][nt],
@@ -33,6 +35,7 @@ chooses are recorded), so the replay starts from the same memory with the same g
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import struct
 import sys
 from dataclasses import dataclass
@@ -40,7 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-MAGIC = b"IFPCTRC1"
+MAGIC = b"IFPCTRC2"
+MAGIC_V1 = b"IFPCTRC1"  # older traces: only the first 12 gains fields (the others: the C defaults)
+INT_GAINS = ("integrate_measured", "inertia_weighted")
 HEADER = struct.Struct("<8s8id")  # 8 + 32 + 8 = 48 bytes, padded to 64
 HEADER_SIZE = 64
 SCENARIO_FOLDERS = {"paper": "hrp2_sagittal", "talos-one-foot": "talos_rf"}
@@ -84,7 +89,8 @@ class Trace:
         nj, nt, ne = self.nj, self.nt, self.ne
         return [("kF_v", (nt,)), ("kF_p", (nt,)), ("kF_i", (nt,)), ("kP_v", (ne, nt)), ("kP_p", (ne, nt)),
                 ("kJ_v", (nj,)), ("kJ_p", (nj,)), ("kC_p", (nt,)), ("rcond_support", ()), ("rcond_ext", ()),
-                ("limit_tol", ()), ("integrate_measured", ())]
+                ("limit_tol", ()), ("integrate_measured", ()), ("kL_p", (nj,)), ("limit_band", (nj,)),
+                ("limit_weight", ()), ("armature", (nj,)), ("inertia_weighted", ())]
 
     def write(self, path) -> None:
         head = HEADER.pack(MAGIC, self.nj, self.nt, self.ne, self.ticks, self.second_foot, 1, 0, 0, self.dt)
@@ -100,14 +106,14 @@ class Trace:
     def read(cls, path) -> "Trace":
         data = Path(path).read_bytes()
         magic, nj, nt, ne, ticks, second_foot, _, _, _, dt = HEADER.unpack_from(data)
-        if magic != MAGIC:
+        if magic not in (MAGIC, MAGIC_V1):
             raise ValueError(f"{path}: not an IFPC trace (magic {magic!r})")
         vals = np.frombuffer(data, dtype="<f8", offset=HEADER_SIZE)
         theta0, dtheta0 = vals[:nj].copy(), vals[nj:2 * nj].copy()
         proto = cls(nj, nt, ne, dt, second_foot, theta0, dtheta0, *([None] * 14))
         k = 2 * nj
         proto.gains = {}
-        for name, shape in proto._gains_layout():
+        for name, shape in proto._gains_layout()[: 12 if magic == MAGIC_V1 else None]:
             n = int(np.prod(shape))
             v = vals[k:k + n].reshape(shape).copy()
             proto.gains[name] = float(v) if shape == () else v
@@ -126,7 +132,9 @@ class Trace:
         from ifpc.runtime.controller import Gains
 
         g = dict(self.gains)
-        g["integrate_measured"] = bool(g["integrate_measured"])
+        for name in INT_GAINS:
+            if name in g:
+                g[name] = bool(g[name])
         return Gains(**g)
 
     def reference(self, k: int):
@@ -196,9 +204,9 @@ def record(scenario: str, path=None, *, duration: float | None = None, folder=No
     n = len(ticks)
     nj, ne, nt = ctrl.nj, ctrl.ne, ctrl.nt
     g = ctrl.gains
-    gains = {f: (np.asarray(getattr(g, f), float) if isinstance(getattr(g, f), np.ndarray) else float(getattr(g, f)))
-             for f in ("kF_v", "kF_p", "kF_i", "kP_v", "kP_p", "kJ_v", "kJ_p", "kC_p", "rcond_support", "rcond_ext",
-                       "limit_tol", "integrate_measured")}
+    # every Gains field (the whole ifpc_gains_t), so that a trace reproduces any gains
+    gains = {f.name: (np.asarray(getattr(g, f.name), float) if isinstance(getattr(g, f.name), np.ndarray)
+                      else float(getattr(g, f.name))) for f in dataclasses.fields(g)}
 
     def stack(i, shape):
         return np.array([tk[i] for tk in ticks], dtype=float).reshape((n, *shape))

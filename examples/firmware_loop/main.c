@@ -18,7 +18,9 @@
  * deterministic).
  *
  * Build (CMakeLists.txt): the generated folder's static library, runtime/c/ifpc.c and
- * ifpc_linalg.c compiled with -DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX>.
+ * ifpc_linalg.c compiled with -DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX> (and
+ * -DIFPC_REAL=float for a folder derived with --real float: the trace's doubles are then rounded
+ * to float on the way in, as the Python binding does).
  *
  * Memory: the controller's structs are static (caller-owned; the runtime never allocates);
  * only reading the trace file uses the heap, once, before the loop - a firmware reads its
@@ -26,6 +28,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -34,16 +37,43 @@
 
 #include "ifpc.h"
 
-#define TRACE_MAGIC "IFPCTRC1"
+#define TRACE_MAGIC "IFPCTRC2"
 #define TRACE_HEADER 64
-/* Doubles of the trace's gains block (ifpc_gains_t, integrate_measured as a double). */
-#define GAINS_SIZE (3 * IFPC_NT + 2 * IFPC_NE * IFPC_NT + 2 * IFPC_NJ + IFPC_NT + 4)
+
+/* The gains block of a trace: every field of ifpc_gains_t in struct order, as doubles (ints too). */
+typedef struct {
+    size_t offset; /* in ifpc_gains_t */
+    int n;         /* values in the trace (kP_v, kP_p: NE rows of NT) */
+    int is_int;    /* 1: an int field */
+} gains_field_t;
+#define GF(f, n, is_int) { offsetof(ifpc_gains_t, f), n, is_int }
+static const gains_field_t gains_fields[] = {
+    GF(kF_v, IFPC_NT, 0), GF(kF_p, IFPC_NT, 0), GF(kF_i, IFPC_NT, 0),
+    GF(kP_v, IFPC_NE * IFPC_NT, 0), GF(kP_p, IFPC_NE * IFPC_NT, 0),
+    GF(kJ_v, IFPC_NJ, 0), GF(kJ_p, IFPC_NJ, 0), GF(kC_p, IFPC_NT, 0),
+    GF(rcond_support, 1, 0), GF(rcond_ext, 1, 0), GF(limit_tol, 1, 0), GF(integrate_measured, 1, 1),
+    GF(kL_p, IFPC_NJ, 0), GF(limit_band, IFPC_NJ, 0), GF(limit_weight, 1, 0), GF(armature, IFPC_NJ, 0),
+    GF(inertia_weighted, 1, 1),
+};
+#define N_GAINS_FIELDS (sizeof gains_fields / sizeof gains_fields[0])
+/* Doubles of the trace's gains block. */
+#define GAINS_SIZE (3 * IFPC_NT + 2 * IFPC_NE * IFPC_NT + 5 * IFPC_NJ + IFPC_NT + 6)
 
 static ifpc_state_t state;
 static ifpc_gains_t gains;
 static ifpc_ref_t ref;
 static ifpc_out_t out;
 static ifpc_state_t snapshot;
+/* The measured inputs of one tick in the runtime's real type. */
+static ifpc_real theta_in[IFPC_NJ], dtheta_in[IFPC_NJ], base_in[16], theta0_in[IFPC_NJ], dtheta0_in[IFPC_NJ];
+
+/* dst[n] = src[n] rounded to ifpc_real (a copy in a double build). */
+static void to_real(ifpc_real *dst, const double *src, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i)
+        dst[i] = (ifpc_real)src[i];
+}
 
 typedef struct {
     int32_t nj, nt, ne, ticks, second_foot, has_base_pose;
@@ -111,64 +141,56 @@ static int read_trace(const char *path, trace_t *tr)
 }
 
 /* Tick k of the trace into the controller's reference; returns its measured theta, dtheta, base pose and t. */
-static void load_tick(const trace_t *tr, int k, const double **theta, const double **dtheta, const double **base, double *t)
+static void load_tick(const trace_t *tr, int k, const ifpc_real **theta, const ifpc_real **dtheta, const ifpc_real **base, double *t)
 {
     const double *p = tr->ticks_data + (size_t)k * tr->tick_size;
     int e;
     *t = p[0];
     ref.phase = (int)p[1];
     p += 2;
-    *theta = p;
+    to_real(theta_in, p, IFPC_NJ);
+    *theta = theta_in;
     p += IFPC_NJ;
-    *dtheta = p;
+    to_real(dtheta_in, p, IFPC_NJ);
+    *dtheta = dtheta_in;
     p += IFPC_NJ;
-    *base = tr->has_base_pose ? p : NULL;
+    to_real(base_in, p, 16);
+    *base = tr->has_base_pose ? base_in : NULL;
     p += 16;
-    memcpy(ref.Q, p, sizeof ref.Q);
+    to_real(ref.Q, p, IFPC_NT);
     p += IFPC_NT;
-    memcpy(ref.iQ, p, sizeof ref.iQ);
+    to_real(ref.iQ, p, IFPC_NT);
     p += IFPC_NT;
-    memcpy(ref.iiQ, p, sizeof ref.iiQ);
+    to_real(ref.iiQ, p, IFPC_NT);
     p += IFPC_NT;
     for (e = 0; e < IFPC_NE; ++e)
-        memcpy(ref.ext_pose[e], p + 16 * e, sizeof ref.ext_pose[e]);
+        to_real(ref.ext_pose[e], p + 16 * e, 16);
     p += 16 * IFPC_NE;
     for (e = 0; e < IFPC_NE; ++e)
-        memcpy(ref.ext_vel[e], p + IFPC_NT * e, sizeof ref.ext_vel[e]);
+        to_real(ref.ext_vel[e], p + IFPC_NT * e, IFPC_NT);
     p += IFPC_NT * IFPC_NE;
     for (e = 0; e < IFPC_NE; ++e)
-        memcpy(ref.ext_acc[e], p + IFPC_NT * e, sizeof ref.ext_acc[e]);
+        to_real(ref.ext_acc[e], p + IFPC_NT * e, IFPC_NT);
     p += IFPC_NT * IFPC_NE;
-    memcpy(ref.posture, p, sizeof ref.posture);
+    to_real(ref.posture, p, IFPC_NJ);
 }
 
-/* The recorded gains into g. */
+/* The recorded gains into g: every field of ifpc_gains_t (gains_fields). */
 static void load_gains(const trace_t *tr, ifpc_gains_t *g)
 {
     const double *p = tr->gains;
-    int e;
-    memcpy(g->kF_v, p, sizeof g->kF_v);
-    p += IFPC_NT;
-    memcpy(g->kF_p, p, sizeof g->kF_p);
-    p += IFPC_NT;
-    memcpy(g->kF_i, p, sizeof g->kF_i);
-    p += IFPC_NT;
-    for (e = 0; e < IFPC_NE; ++e)
-        memcpy(g->kP_v[e], p + IFPC_NT * e, sizeof g->kP_v[e]);
-    p += IFPC_NT * IFPC_NE;
-    for (e = 0; e < IFPC_NE; ++e)
-        memcpy(g->kP_p[e], p + IFPC_NT * e, sizeof g->kP_p[e]);
-    p += IFPC_NT * IFPC_NE;
-    memcpy(g->kJ_v, p, sizeof g->kJ_v);
-    p += IFPC_NJ;
-    memcpy(g->kJ_p, p, sizeof g->kJ_p);
-    p += IFPC_NJ;
-    memcpy(g->kC_p, p, sizeof g->kC_p);
-    p += IFPC_NT;
-    g->rcond_support = p[0];
-    g->rcond_ext = p[1];
-    g->limit_tol = p[2];
-    g->integrate_measured = p[3] != 0.0;
+    size_t f;
+    int i;
+    for (f = 0; f < N_GAINS_FIELDS; ++f) {
+        char *dst = (char *)g + gains_fields[f].offset;
+        for (i = 0; i < gains_fields[f].n; ++i) {
+            if (gains_fields[f].is_int)
+                ((int *)(void *)dst)[i] = p[i] != 0.0;
+            else
+                ((ifpc_real *)(void *)dst)[i] = (ifpc_real)p[i];
+        }
+        p += gains_fields[f].n;
+    }
 }
 
 static int64_t ns_of(const struct timespec *a)
@@ -209,10 +231,12 @@ int main(int argc, char **argv)
 
     ifpc_gains_default(&gains);
     load_gains(&tr, &gains);
-    rc = ifpc_init(&state, tr.dt, tr.second_foot);
+    rc = ifpc_init(&state, (ifpc_real)tr.dt, tr.second_foot);
     if (rc != IFPC_OK)
         return fail("ifpc_init", ifpc_status_str(rc));
-    rc = ifpc_reset(&state, tr.theta0, tr.dtheta0);
+    to_real(theta0_in, tr.theta0, IFPC_NJ);
+    to_real(dtheta0_in, tr.dtheta0, IFPC_NJ);
+    rc = ifpc_reset(&state, theta0_in, dtheta0_in);
     if (rc != IFPC_OK)
         return fail("ifpc_reset", ifpc_status_str(rc));
 
@@ -227,7 +251,7 @@ int main(int argc, char **argv)
     clock_gettime(CLOCK_MONOTONIC, &next);
     wall0 = ns_of(&next);
     for (k = 0; k < ticks; ++k) {
-        const double *theta, *dtheta, *base;
+        const ifpc_real *theta, *dtheta, *base;
         int64_t dt_ns = 0;
         load_tick(&tr, k, &theta, &dtheta, &base, &t);   /* the "sensor readings" of this period */
         if (repeat > 1)
@@ -253,7 +277,7 @@ int main(int argc, char **argv)
         /* theta_ref goes to the joint servos: here, one CSV line */
         fprintf(csv, "%d,%.17g,%d,%lld", k, t, rc, (long long)dt_ns);
         for (j = 0; j < IFPC_NJ; ++j)
-            fprintf(csv, ",%.17g", out.theta_ref[j]);
+            fprintf(csv, ",%.17g", (double)out.theta_ref[j]);
         fprintf(csv, "\n");
         if (period_ns > 0) {
             struct timespec now;

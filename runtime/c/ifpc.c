@@ -14,13 +14,14 @@
 #define IFPC_MAGIC 0x49465043u /* "IFPC" */
 
 /* Compile-time checks: a negative array size stops the build. */
-typedef char ifpc_check_real_is_double[sizeof(((ifpc_terms_t *)0)->com[0]) == sizeof(double) ? 1 : -1];
+/* ifpc_real (double, or float with -DIFPC_REAL=float) must be the generated folder's real type. */
+typedef char ifpc_check_real_matches_folder[sizeof(((ifpc_terms_t *)0)->com[0]) == sizeof(ifpc_real) ? 1 : -1];
 typedef char ifpc_check_nt[(NT == 3 && IFPC_PLANAR) || (NT == 6 && !IFPC_PLANAR) ? 1 : -1];
-typedef char ifpc_check_work[sizeof(((ifpc_state_t *)0)->work) / sizeof(double) >= IFPC_LA_SOLVE_WORK(IFPC_ROWS_MAX, NJ) ? 1 : -1];
+typedef char ifpc_check_work[sizeof(((ifpc_state_t *)0)->work) / sizeof(ifpc_real) >= IFPC_LA_SOLVE_WORK(IFPC_ROWS_MAX, NJ) ? 1 : -1];
 
-static const double theta_min[NJ] = IFPC_M(_THETA_MIN);
-static const double theta_max[NJ] = IFPC_M(_THETA_MAX);
-static const double posture_default[NJ] = IFPC_M(_POSTURE);
+static const ifpc_real theta_min[NJ] = IFPC_M(_THETA_MIN);
+static const ifpc_real theta_max[NJ] = IFPC_M(_THETA_MAX);
+static const ifpc_real posture_default[NJ] = IFPC_M(_POSTURE);
 #if NE > 0
 static const int ext_nc[NE] = IFPC_M(_EXT_NC);
 static const int ext_joints[NE][IFPC_M(_EXT_NC_MAX)] = IFPC_M(_EXT_JOINTS);
@@ -35,15 +36,15 @@ static const int rows6[NT] = {0, 1, 2, 3, 4, 5};
 /* -- small helpers ----------------------------------------------------------- */
 
 /* 1 if the n values are all finite. */
-static int all_finite(int n, const double *x) { return ifpc_la_all_finite(n, x); }
+static int all_finite(int n, const ifpc_real *x) { return ifpc_la_all_finite(n, x); }
 
 /* c = a b for 4 x 4 homogeneous matrices. */
-static void pose_mul(const double *a, const double *b, double *c)
+static void pose_mul(const ifpc_real *a, const ifpc_real *b, ifpc_real *c)
 {
     int i, j, k;
     for (i = 0; i < 4; ++i)
         for (j = 0; j < 4; ++j) {
-            double s = 0.0;
+            ifpc_real s = IFPC_C(0.0);
             for (k = 0; k < 4; ++k)
                 s += a[i * 4 + k] * b[k * 4 + j];
             c[i * 4 + j] = s;
@@ -51,14 +52,14 @@ static void pose_mul(const double *a, const double *b, double *c)
 }
 
 /* e[6] = (p_a - p_b ; log(R_a R_b^T)): the error of pose b towards pose a, in the axes of their common frame. */
-static void pose_error(const double *a, const double *b, double *e)
+static void pose_error(const ifpc_real *a, const ifpc_real *b, ifpc_real *e)
 {
-    double r[9];
+    ifpc_real r[9];
     int i, j, k;
     for (i = 0; i < 3; ++i) {
         e[i] = a[i * 4 + 3] - b[i * 4 + 3];
         for (j = 0; j < 3; ++j) {
-            double s = 0.0;
+            ifpc_real s = IFPC_C(0.0);
             for (k = 0; k < 3; ++k)
                 s += a[i * 4 + k] * b[j * 4 + k];
             r[i * 3 + j] = s;
@@ -67,23 +68,23 @@ static void pose_error(const double *a, const double *b, double *e)
     ifpc_la_so3_log(r, e + 3);
 }
 
-/* 1 if the 4 x 4 matrix is a rigid transform to 1e-6 (orthonormal rotation, det +1, last row 0 0 0 1). */
-static int is_rigid(const double *t)
+/* 1 if the 4 x 4 matrix is a rigid transform to IFPC_RIGID_TOL (orthonormal rotation, det +1, last row 0 0 0 1). */
+static int is_rigid(const ifpc_real *t)
 {
     int i, j, k;
-    double det;
-    if (fabs(t[12]) > 1e-6 || fabs(t[13]) > 1e-6 || fabs(t[14]) > 1e-6 || fabs(t[15] - 1.0) > 1e-6)
+    ifpc_real det;
+    if (IFPC_FABS(t[12]) > IFPC_RIGID_TOL || IFPC_FABS(t[13]) > IFPC_RIGID_TOL || IFPC_FABS(t[14]) > IFPC_RIGID_TOL || IFPC_FABS(t[15] - IFPC_C(1.0)) > IFPC_RIGID_TOL)
         return 0;
     for (i = 0; i < 3; ++i)
         for (j = i; j < 3; ++j) {
-            double s = 0.0;
+            ifpc_real s = IFPC_C(0.0);
             for (k = 0; k < 3; ++k)
                 s += t[k * 4 + i] * t[k * 4 + j];
-            if (fabs(s - (i == j ? 1.0 : 0.0)) > 1e-6)
+            if (IFPC_FABS(s - (i == j ? IFPC_C(1.0) : IFPC_C(0.0))) > IFPC_RIGID_TOL)
                 return 0;
         }
     det = t[0] * (t[5] * t[10] - t[6] * t[9]) - t[1] * (t[4] * t[10] - t[6] * t[8]) + t[2] * (t[4] * t[9] - t[5] * t[8]);
-    return det > 0.0;
+    return det > IFPC_C(0.0);
 }
 
 /* -- init / reset ------------------------------------------------------------- */
@@ -91,31 +92,31 @@ static int is_rigid(const double *t)
 void ifpc_gains_default(ifpc_gains_t *g)
 {
     int r, e, j;
-    const double wf = 5.0, wp = 10.0, wj = 10.0;
+    const ifpc_real wf = IFPC_C(5.0), wp = IFPC_C(10.0), wj = IFPC_C(10.0);
     if (!g)
         return;
     for (r = 0; r < NT; ++r) {
-        g->kF_v[r] = 3.0 * wf;
-        g->kF_p[r] = 3.0 * wf * wf;
+        g->kF_v[r] = IFPC_C(3.0) * wf;
+        g->kF_p[r] = IFPC_C(3.0) * wf * wf;
         g->kF_i[r] = wf * wf * wf;
-        g->kC_p[r] = 0.0;
+        g->kC_p[r] = IFPC_C(0.0);
         for (e = 0; e < NE1; ++e) {
-            g->kP_v[e][r] = 2.0 * wp;
+            g->kP_v[e][r] = IFPC_C(2.0) * wp;
             g->kP_p[e][r] = wp * wp;
         }
     }
     for (j = 0; j < NJ; ++j) {
-        double range = theta_max[j] - theta_min[j];
-        g->kJ_v[j] = 2.0 * wj;
+        ifpc_real range = theta_max[j] - theta_min[j];
+        g->kJ_v[j] = IFPC_C(2.0) * wj;
         g->kJ_p[j] = wj * wj;
         g->kL_p[j] = IFPC_LIMIT_KP;
-        g->limit_band[j] = (range > 0.0 && range < 1e6) ? IFPC_LIMIT_BAND * range : 0.0; /* none for unbounded joints */
+        g->limit_band[j] = (range > IFPC_C(0.0) && range < IFPC_C(1e6)) ? IFPC_LIMIT_BAND * range : IFPC_C(0.0); /* none for unbounded joints */
         g->armature[j] = IFPC_ARMATURE;
     }
     g->limit_weight = IFPC_LIMIT_WEIGHT;
     g->inertia_weighted = 1;
-    g->rcond_support = 1e-3;
-    g->rcond_ext = 2e-3;
+    g->rcond_support = IFPC_C(1e-3);
+    g->rcond_ext = IFPC_C(2e-3);
     g->limit_tol = IFPC_LIMIT_TOL;
     g->integrate_measured = 0;
 }
@@ -175,21 +176,21 @@ static void make_groups(ifpc_state_t *st, int ph, const int *use)
 #endif
 }
 
-int ifpc_init(ifpc_state_t *st, double dt, int second_foot)
+int ifpc_init(ifpc_state_t *st, ifpc_real dt, int second_foot)
 {
     char role[NJ]; /* 0 free, 1 support, 2 in an extremity chain */
-    double zero[NJ];
+    ifpc_real zero[NJ];
     int j, e, r, use[NE1];
     if (!st)
         return IFPC_BAD_ARG;
     st->magic = 0;
     st->ready = 0;
-    if (!(dt > 0.0) || !(dt < 1.0) || second_foot < -1 || second_foot >= NE)
+    if (!(dt > IFPC_C(0.0)) || !(dt < IFPC_C(1.0)) || second_foot < -1 || second_foot >= NE)
         return IFPC_BAD_ARG;
     st->dt = dt;
     st->second_foot = second_foot;
     for (j = 0; j < NJ; ++j) {
-        zero[j] = 0.0;
+        zero[j] = IFPC_C(0.0);
         role[j] = 0;
     }
     if (IFPC_TERMS(posture_default, zero, &st->terms) != 0)
@@ -197,10 +198,10 @@ int ifpc_init(ifpc_state_t *st, double dt, int second_foot)
     /* The support chain S -> B: exactly the joints that move B, i.e. nonzero columns of base_jac. */
     st->n_support = 0;
     for (j = 0; j < NJ; ++j) {
-        double s = 0.0;
+        ifpc_real s = IFPC_C(0.0);
         for (r = 0; r < NT; ++r)
-            s += fabs(st->terms.base_jac[r * NJ + j]);
-        if (s > 0.0) {
+            s += IFPC_FABS(st->terms.base_jac[r * NJ + j]);
+        if (s > IFPC_C(0.0)) {
             st->support[st->n_support++] = j;
             role[j] = 1;
         }
@@ -249,17 +250,17 @@ int ifpc_init(ifpc_state_t *st, double dt, int second_foot)
     return IFPC_OK;
 }
 
-int ifpc_reset(ifpc_state_t *st, const double *theta, const double *dtheta)
+int ifpc_reset(ifpc_state_t *st, const ifpc_real *theta, const ifpc_real *dtheta)
 {
     int j, r;
-    double zero[NJ];
+    ifpc_real zero[NJ];
     if (!st || !theta)
         return IFPC_BAD_ARG;
     if (st->magic != IFPC_MAGIC)
         return IFPC_NOT_READY;
     st->ready = 0;
     for (j = 0; j < NJ; ++j)
-        zero[j] = 0.0;
+        zero[j] = IFPC_C(0.0);
     if (!dtheta)
         dtheta = zero;
     if (!all_finite(NJ, theta) || !all_finite(NJ, dtheta))
@@ -273,16 +274,16 @@ int ifpc_reset(ifpc_state_t *st, const double *theta, const double *dtheta)
         st->theta_meas[j] = theta[j];
         st->theta_ref[j] = theta[j];
         st->dtheta_ref[j] = dtheta[j];
-        st->ddtheta_ref[j] = 0.0;
+        st->ddtheta_ref[j] = IFPC_C(0.0);
         st->tau[j] = st->terms.bias[j] + st->terms.gravity[j];
     }
     for (r = 0; r < NT; ++r) {
         st->h_prev[r] = st->terms.momentum[r];
-        st->int_h[r] = 0.0;
-        st->iii_err[r] = 0.0;
+        st->int_h[r] = IFPC_C(0.0);
+        st->iii_err[r] = IFPC_C(0.0);
     }
     for (j = 0; j < 16; ++j)
-        st->foot_contact[j] = (j % 5 == 0) ? 1.0 : 0.0;
+        st->foot_contact[j] = (j % 5 == 0) ? IFPC_C(1.0) : IFPC_C(0.0);
     st->phase = IFPC_SINGLE;
     st->ticks = 0;
     st->ready = 1;
@@ -290,7 +291,7 @@ int ifpc_reset(ifpc_state_t *st, const double *theta, const double *dtheta)
 }
 
 /* iiQ (eq. 5) from the com and the integral of h_S: linear rows m_T r_G, angular rows the integral. */
-static void measured_iiq(const ifpc_terms_t *t, const double *int_h, double *iiq)
+static void measured_iiq(const ifpc_terms_t *t, const ifpc_real *int_h, ifpc_real *iiq)
 {
     int r;
     for (r = 0; r < NT; ++r) {
@@ -307,19 +308,19 @@ void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref)
     ref->phase = st->phase;
     measured_iiq(&st->terms, st->int_h, ref->iiQ);
     for (r = 0; r < NT; ++r) {
-        ref->Q[r] = 0.0;
-        ref->iQ[r] = 0.0;
+        ref->Q[r] = IFPC_C(0.0);
+        ref->iQ[r] = IFPC_C(0.0);
     }
     for (e = 0; e < NE1; ++e) {
         for (k = 0; k < 16; ++k)
 #if NE > 0
             ref->ext_pose[e][k] = st->terms.ext_pose[e][k];
 #else
-            ref->ext_pose[e][k] = (k % 5 == 0) ? 1.0 : 0.0;
+            ref->ext_pose[e][k] = (k % 5 == 0) ? IFPC_C(1.0) : IFPC_C(0.0);
 #endif
         for (r = 0; r < NT; ++r) {
-            ref->ext_vel[e][r] = 0.0;
-            ref->ext_acc[e][r] = 0.0;
+            ref->ext_vel[e][r] = IFPC_C(0.0);
+            ref->ext_acc[e][r] = IFPC_C(0.0);
         }
     }
     for (k = 0; k < NJ; ++k)
@@ -355,7 +356,7 @@ static int bands_ok(const ifpc_gains_t *g)
     if (!all_finite(NJ, g->kL_p) || !all_finite(NJ, g->limit_band) || !all_finite(NJ, g->armature))
         return 0;
     for (j = 0; j < NJ; ++j)
-        if (g->armature[j] < 0.0 || g->limit_band[j] < 0.0 || (g->limit_band[j] > 0.0 && !(2.0 * g->limit_band[j] <= theta_max[j] - theta_min[j])))
+        if (g->armature[j] < IFPC_C(0.0) || g->limit_band[j] < IFPC_C(0.0) || (g->limit_band[j] > IFPC_C(0.0) && !(IFPC_C(2.0) * g->limit_band[j] <= theta_max[j] - theta_min[j])))
             return 0;
     return 1;
 }
@@ -368,13 +369,13 @@ static int gains_ok(const ifpc_gains_t *g)
         if (!all_finite(NT, g->kP_v[e]) || !all_finite(NT, g->kP_p[e]))
             return 0;
     return all_finite(NT, g->kF_v) && all_finite(NT, g->kF_p) && all_finite(NT, g->kF_i) && all_finite(NJ, g->kJ_v) &&
-           all_finite(NJ, g->kJ_p) && all_finite(NT, g->kC_p) && g->rcond_support >= 0.0 && g->rcond_support < 1.0 &&
-           g->rcond_ext >= 0.0 && g->rcond_ext < 1.0 && g->limit_tol >= 0.0 && g->limit_tol < HUGE_VAL &&
-           bands_ok(g) && g->limit_weight >= 0.0 && g->limit_weight < HUGE_VAL;
+           all_finite(NJ, g->kJ_p) && all_finite(NT, g->kC_p) && g->rcond_support >= IFPC_C(0.0) && g->rcond_support < IFPC_C(1.0) &&
+           g->rcond_ext >= IFPC_C(0.0) && g->rcond_ext < IFPC_C(1.0) && g->limit_tol >= IFPC_C(0.0) && g->limit_tol < IFPC_HUGE &&
+           bands_ok(g) && g->limit_weight >= IFPC_C(0.0) && g->limit_weight < IFPC_HUGE;
 }
 
 /* Joint-space PD to the posture: ddtheta_j = kJ_p (posture_j - theta_j) - kJ_v dtheta_j. */
-static double posture_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const double *theta, const double *dtheta, int j)
+static ifpc_real posture_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta, const ifpc_real *dtheta, int j)
 {
     return g->kJ_p[j] * (ref->posture[j] - theta[j]) - g->kJ_v[j] * dtheta[j];
 }
@@ -383,42 +384,42 @@ static double posture_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const do
    nearer limit inside the band (0 outside), and in *scale the column scale 1 / sqrt(1 + limit_weight a^2) of the
    joint in the weighted minimum-norm inverse, a = min(1, (band - distance) / band). A band reaches at most to
    the joint's posture reference (a posture near a limit is held, not pushed away from). */
-static double limit_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const double *theta, int j, double *scale)
+static ifpc_real limit_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta, int j, ifpc_real *scale)
 {
-    double band = g->limit_band[j], p = ref->posture[j], blo, bhi, lo, hi, a;
-    *scale = 1.0;
-    if (!(band > 0.0))
-        return 0.0;
+    ifpc_real band = g->limit_band[j], p = ref->posture[j], blo, bhi, lo, hi, a;
+    *scale = IFPC_C(1.0);
+    if (!(band > IFPC_C(0.0)))
+        return IFPC_C(0.0);
     /* the band ends at the posture reference if that is closer to the limit: no push at the posture */
     blo = p - theta_min[j] < band ? p - theta_min[j] : band;
     bhi = theta_max[j] - p < band ? theta_max[j] - p : band;
     lo = blo - (theta[j] - theta_min[j]); /* > 0: inside the lower band */
     hi = bhi - (theta_max[j] - theta[j]); /* > 0: inside the upper band (the bands do not overlap) */
-    if (lo > 0.0 && blo > 0.0) {
-        a = lo < blo ? lo / blo : 1.0;
-        *scale = 1.0 / sqrt(1.0 + g->limit_weight * a * a);
+    if (lo > IFPC_C(0.0) && blo > IFPC_C(0.0)) {
+        a = lo < blo ? lo / blo : IFPC_C(1.0);
+        *scale = IFPC_C(1.0) / IFPC_SQRT(IFPC_C(1.0) + g->limit_weight * a * a);
         return g->kL_p[j] * lo;
     }
-    if (hi > 0.0 && bhi > 0.0) {
-        a = hi < bhi ? hi / bhi : 1.0;
-        *scale = 1.0 / sqrt(1.0 + g->limit_weight * a * a);
+    if (hi > IFPC_C(0.0) && bhi > IFPC_C(0.0)) {
+        a = hi < bhi ? hi / bhi : IFPC_C(1.0);
+        *scale = IFPC_C(1.0) / IFPC_SQRT(IFPC_C(1.0) + g->limit_weight * a * a);
         return -g->kL_p[j] * hi;
     }
-    return 0.0;
+    return IFPC_C(0.0);
 }
 
 #if NE > 0
 /* Rows of one extremity: b = uP - J' dtheta (eqs. 16-17) and the pose error; J rows written to a (n columns = joints). */
-static void ext_task(const ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const double *dtheta, int e,
-                     const int *joints, int n, double *a, double *b, double *err)
+static void ext_task(const ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *dtheta, int e,
+                     const int *joints, int n, ifpc_real *a, ifpc_real *b, ifpc_real *err)
 {
     const ifpc_terms_t *t = &st->terms;
-    double e6[6], v[NT];
+    ifpc_real e6[6], v[NT];
     int r, c;
     pose_error(ref->ext_pose[e], t->ext_pose[e], e6);
     for (r = 0; r < NT; ++r) {
-        const double *jr = &t->ext_jac[e][r * NJ];
-        double s = 0.0;
+        const ifpc_real *jr = &t->ext_jac[e][r * NJ];
+        ifpc_real s = IFPC_C(0.0);
         for (c = 0; c < ext_nc[e]; ++c)
             s += jr[ext_joints[e][c]] * dtheta[ext_joints[e][c]];
         v[r] = s;
@@ -432,15 +433,15 @@ static void ext_task(const ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_r
 #endif
 
 /* The closure rows of the second foot f: C dtheta = twist of the foot in S, in B axes (C = X base_jac + ext_jac[f]), into a (NT x NJ). */
-static void closure_matrix(const ifpc_terms_t *t, int f, double *c)
+static void closure_matrix(const ifpc_terms_t *t, int f, ifpc_real *c)
 {
 #if NE > 0
     /* X maps the base twist in S (v_B ; w_B) to R^T v_B - [p]x R^T w_B ; R^T w_B, p = foot origin in B */
-    double x6[36], p[3];
-    const double *T = t->base_pose;
+    ifpc_real x6[36], p[3];
+    const ifpc_real *T = t->base_pose;
     int i, j, k, r;
     for (i = 0; i < 36; ++i)
-        x6[i] = 0.0;
+        x6[i] = IFPC_C(0.0);
     p[0] = t->ext_pose[f][3];
     p[1] = t->ext_pose[f][7];
     p[2] = t->ext_pose[f][11];
@@ -451,7 +452,7 @@ static void closure_matrix(const ifpc_terms_t *t, int f, double *c)
         }
     /* -[p]x R^T: row i is -(p x column-of-R^T) */
     for (j = 0; j < 3; ++j) {
-        double col[3];
+        ifpc_real col[3];
         for (i = 0; i < 3; ++i)
             col[i] = T[j * 4 + i]; /* (R^T)[i][j] = R[j][i] */
         x6[0 * 6 + j + 3] = -(p[1] * col[2] - p[2] * col[1]);
@@ -460,7 +461,7 @@ static void closure_matrix(const ifpc_terms_t *t, int f, double *c)
     }
     for (r = 0; r < NT; ++r)
         for (j = 0; j < NJ; ++j) {
-            double s = t->ext_jac[f][r * NJ + j];
+            ifpc_real s = t->ext_jac[f][r * NJ + j];
             for (k = 0; k < NT; ++k)
                 s += x6[rows6[r] * 6 + rows6[k]] * t->base_jac[k * NJ + j];
             c[r * NJ + j] = s;
@@ -472,13 +473,13 @@ static void closure_matrix(const ifpc_terms_t *t, int f, double *c)
 #endif
 }
 
-int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, const double *dtheta,
-              const double *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out)
+int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, const ifpc_real *dtheta,
+              const ifpc_real *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out)
 {
     const ifpc_terms_t *t;
-    double dt, int_h[NT], iiq[NT], iii[NT], uf[NT], rhs[NT];
-    double dd[NJ], contact[16] = {0};
-    const double *th0, *dth0;
+    ifpc_real dt, int_h[NT], iiq[NT], iii[NT], uf[NT], rhs[NT];
+    ifpc_real dd[NJ], contact[16] = {0};
+    const ifpc_real *th0, *dth0;
     int j, r, k, e, ph, switched, status = IFPC_OK;
     unsigned flags = 0;
     ifpc_la_info_t info;
@@ -522,20 +523,20 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
         for (i = 0; i < sizeof *out; ++i)
             p[i] = 0;
     }
-    out->rcond_ext = 1.0;
+    out->rcond_ext = IFPC_C(1.0);
 
     /* -- eq. 20: PID on the inertial forces ------------------------------------ */
     for (r = 0; r < NT; ++r)
-        int_h[r] = st->int_h[r] + 0.5 * dt * (st->h_prev[r] + t->momentum[r]);
+        int_h[r] = st->int_h[r] + IFPC_C(0.5) * dt * (st->h_prev[r] + t->momentum[r]);
     measured_iiq(t, int_h, iiq);
     for (r = 0; r < NT; ++r) {
-        double e2 = ref->iiQ[r] - iiq[r];
+        ifpc_real e2 = ref->iiQ[r] - iiq[r];
         iii[r] = st->iii_err[r] + dt * e2;
         uf[r] = ref->Q[r] + g->kF_v[r] * (ref->iQ[r] - t->momentum[r]) + g->kF_p[r] * e2 + g->kF_i[r] * iii[r];
     }
 
     for (j = 0; j < NJ; ++j)
-        dd[j] = 0.0;
+        dd[j] = IFPC_C(0.0);
     th0 = g->integrate_measured ? theta : st->theta_ref;
     dth0 = g->integrate_measured ? dtheta : st->dtheta_ref;
 
@@ -549,11 +550,11 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
     /* -- free extremities, eqs. 16-17, by groups of chains sharing joints ------- */
     {
         int gi, metric;
-        double sc[NJ]; /* column scales of the weighted inverse */
+        ifpc_real sc[NJ]; /* column scales of the weighted inverse */
         for (gi = 0; gi < st->n_groups[ph]; ++gi) {
             int ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT, c;
             const int *joints = st->group_joints[ph][gi];
-            double *a = st->a, *b = st->b, *x = st->x;
+            ifpc_real *a = st->a, *b = st->b, *x = st->x;
             for (k = 0; k < ne; ++k) {
                 e = st->group_ext[ph][gi][k];
                 ext_task(st, g, ref, dtheta, e, joints, n, a + k * NT * n, b + k * NT, out->ext_err[e]);
@@ -569,11 +570,11 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
                 int i;
                 for (i = 0; i < n; ++i)
                     for (c = 0; c < n; ++c)
-                        st->chol[i * n + c] = t->mass_matrix[joints[i] * NJ + joints[c]] + (i == c ? g->armature[joints[i]] : 0.0);
+                        st->chol[i * n + c] = t->mass_matrix[joints[i] * NJ + joints[c]] + (i == c ? g->armature[joints[i]] : IFPC_C(0.0));
                 metric = !ifpc_la_chol(n, st->chol); /* D11 is positive definite: the plain metric otherwise */
             }
             for (r = 0; r < m; ++r) {
-                double s = 0.0;
+                ifpc_real s = IFPC_C(0.0);
                 for (c = 0; c < n; ++c) {
                     s += a[r * n + c] * dd[joints[c]];
                     a[r * n + c] *= sc[c];
@@ -598,11 +599,11 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
 
     /* -- eq. 19: the support leg (and, in double support, the second foot's chain) -- */
     {
-        double *a = st->a, *x = st->x;
+        ifpc_real *a = st->a, *x = st->x;
         int ns = st->n_support, nf = ph == IFPC_DOUBLE ? st->n_foot : 0, n = ns + nf, m, c;
         /* rhs = uF - vC2 - sum over the other joints of D21_i ddtheta_i */
         for (r = 0; r < NT; ++r) {
-            double s = uf[r] - t->vc2[r];
+            ifpc_real s = uf[r] - t->vc2[r];
             for (j = 0; j < NJ; ++j)
                 s -= t->d21[r * NJ + j] * dd[j];
             rhs[r] = s;
@@ -618,9 +619,9 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
 #if NE > 0
         if (ph == IFPC_DOUBLE) {
             /* closure: C (dtheta_0 + dt ddtheta) = v_corr, rows scaled by m_T to match D21's units */
-            double *cm = st->work; /* NT x NJ, consumed before the solve below reuses work */
-            double foot_s[16], e6[6], vc[6], cd0;
-            const double w = IFPC_MASS;
+            ifpc_real *cm = st->work; /* NT x NJ, consumed before the solve below reuses work */
+            ifpc_real foot_s[16], e6[6], vc[6], cd0;
+            const ifpc_real w = IFPC_MASS;
             int f = st->second_foot;
             closure_matrix(t, f, cm);
             pose_mul(t->base_pose, t->ext_pose[f], foot_s);
@@ -629,19 +630,19 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
             /* drift correction: twist towards the contact pose, S axes, then rotated to B axes */
             pose_error(contact, foot_s, e6);
             for (k = 0; k < 6; ++k)
-                vc[k] = 0.0;
+                vc[k] = IFPC_C(0.0);
             for (r = 0; r < NT; ++r)
                 vc[rows6[r]] = g->kC_p[r] * e6[rows6[r]];
             for (k = 0; k < 3; ++k) {
                 int i;
-                e6[k] = e6[k + 3] = 0.0;
+                e6[k] = e6[k + 3] = IFPC_C(0.0);
                 for (i = 0; i < 3; ++i) {
                     e6[k] += t->base_pose[i * 4 + k] * vc[i];
                     e6[k + 3] += t->base_pose[i * 4 + k] * vc[i + 3];
                 }
             }
             for (r = 0; r < NT; ++r) {
-                cd0 = 0.0;
+                cd0 = IFPC_C(0.0);
                 for (c = 0; c < ns; ++c) {
                     a[(NT + r) * n + c] = w * cm[r * NJ + st->support[c]];
                     cd0 += cm[r * NJ + st->support[c]] * dth0[st->support[c]];
@@ -669,7 +670,7 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
 
     /* -- integration, torques, wrenches ---------------------------------------- */
     for (j = 0; j < NJ; ++j) {
-        double s = t->bias[j] + t->gravity[j];
+        ifpc_real s = t->bias[j] + t->gravity[j];
         for (k = 0; k < NJ; ++k)
             s += t->mass_matrix[j * NJ + k] * dd[k];
         out->tau[j] = s;
@@ -680,7 +681,7 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
             flags |= IFPC_FLAG_REF_LIMIT;
     }
     for (r = 0; r < NT; ++r) {
-        double s = t->vc2[r] + t->g2[r];
+        ifpc_real s = t->vc2[r] + t->g2[r];
         for (j = 0; j < NJ; ++j)
             s += t->d21[r * NJ + j] * dd[j];
         out->uF[r] = uf[r];
@@ -695,7 +696,7 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, cons
         ifpc_la_gemv(NT, NJ, st->a, out->dtheta_ref, out->closure_vel);
     }
     if (base_pose) {
-        double e6[6];
+        ifpc_real e6[6];
         pose_error(base_pose, t->base_pose, e6);
         for (r = 0; r < NT; ++r)
             out->base_err[r] = e6[rows6[r]];
@@ -825,9 +826,9 @@ int ifpc_layout(int which, int i, const char **name, size_t *offset, size_t *siz
     return 0;
 }
 
-int ifpc_model_vector(int which, double *out)
+int ifpc_model_vector(int which, ifpc_real *out)
 {
-    const double *src;
+    const ifpc_real *src;
     int j;
     switch (which) {
     case 0: src = theta_min; break;

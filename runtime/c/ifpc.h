@@ -5,6 +5,8 @@
  *     -DIFPC_PREFIX=talos_rf -DIFPC_PREFIX_UC=TALOS_RF -I generated/talos_rf/include
  * (optionally -DIFPC_ROBOT_HEADER='"talos_rf.h"'; the default is "<prefix>.h"), and link the
  * folder's src/<prefix>_terms.c. Every array below is sized by the generated header's macros.
+ * For a folder derived with `ifpc derive --real float`, add -DIFPC_REAL=float: every real below
+ * is then ifpc_real = float (ifpc_linalg.h; docs/float.md, "The runtime in float").
  *
  * Per tick (ifpc_tick), from the measured theta, dtheta, the references and the memory:
  *   - free extremities (hands, swing foot): task-space PD, eqs. 16-17, orientation error
@@ -31,6 +33,8 @@
 #define IFPC_H
 
 #include <stddef.h>
+
+#include "ifpc_linalg.h" /* ifpc_real, IFPC_C */
 
 #ifndef IFPC_PREFIX
 #error "compile the IFPC runtime with -DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX> of a generated folder"
@@ -95,14 +99,14 @@ typedef enum {
 } ifpc_status_t;
 
 /* Default tolerance on the measured joint limits (gains.limit_tol), also used by ifpc_reset, rad or m. */
-#define IFPC_LIMIT_TOL 1e-3
+#define IFPC_LIMIT_TOL IFPC_C(1e-3)
 
 /* Default joint-limit avoidance (ifpc_gains_default): band width as a fraction of each joint's range, push gain (1/s^2), weight at the limit. */
-#define IFPC_LIMIT_BAND 0.1
-#define IFPC_LIMIT_KP 100.0
-#define IFPC_LIMIT_WEIGHT 50.0
+#define IFPC_LIMIT_BAND IFPC_C(0.1)
+#define IFPC_LIMIT_KP IFPC_C(100.0)
+#define IFPC_LIMIT_WEIGHT IFPC_C(50.0)
 /* Default armature of every joint (ifpc_gains_default), kg m^2 or kg: a typical reflected rotor inertia. */
-#define IFPC_ARMATURE 0.1
+#define IFPC_ARMATURE IFPC_C(0.1)
 
 /* Bits of ifpc_out_t.flags (informational, any status >= 0). */
 #define IFPC_FLAG_SUPPORT_DAMPED 1u /* the support-leg solve was damped (status IFPC_DAMPED) */
@@ -118,17 +122,17 @@ typedef enum {
 
 /* Gains and options, diagonal gain matrices stored as vectors; fill with ifpc_gains_default, then adjust. */
 typedef struct {
-    double kF_v[IFPC_NT];                /* eq. 20 gain on iQ_ref - iQ (momentum error), 1/s */
-    double kF_p[IFPC_NT];                /* eq. 20 gain on iiQ_ref - iiQ (eq. 5 error), 1/s^2 */
-    double kF_i[IFPC_NT];                /* eq. 20 gain on the integral of iiQ_ref - iiQ, 1/s^3 */
-    double kP_v[IFPC_NE1][IFPC_NT];      /* eq. 17 velocity gain per extremity and row, 1/s */
-    double kP_p[IFPC_NE1][IFPC_NT];      /* eq. 17 position gain per extremity and row, 1/s^2 */
-    double kJ_v[IFPC_NJ];                /* joint posture velocity gain (posture joints and null space), 1/s */
-    double kJ_p[IFPC_NJ];                /* joint posture position gain, 1/s^2 */
-    double kC_p[IFPC_NT];                /* double support: drift correction of the second foot pose (S rows), 1/s; 0 = pure velocity constraint */
-    double rcond_support;                /* below this rcond estimate of D21_RF the support solve is damped */
-    double rcond_ext;                    /* below this rcond estimate of an extremity Jacobian its solve is damped */
-    double limit_tol;                    /* tolerance on the measured joint limits, rad or m */
+    ifpc_real kF_v[IFPC_NT];             /* eq. 20 gain on iQ_ref - iQ (momentum error), 1/s */
+    ifpc_real kF_p[IFPC_NT];             /* eq. 20 gain on iiQ_ref - iiQ (eq. 5 error), 1/s^2 */
+    ifpc_real kF_i[IFPC_NT];             /* eq. 20 gain on the integral of iiQ_ref - iiQ, 1/s^3 */
+    ifpc_real kP_v[IFPC_NE1][IFPC_NT];   /* eq. 17 velocity gain per extremity and row, 1/s */
+    ifpc_real kP_p[IFPC_NE1][IFPC_NT];   /* eq. 17 position gain per extremity and row, 1/s^2 */
+    ifpc_real kJ_v[IFPC_NJ];             /* joint posture velocity gain (posture joints and null space), 1/s */
+    ifpc_real kJ_p[IFPC_NJ];             /* joint posture position gain, 1/s^2 */
+    ifpc_real kC_p[IFPC_NT];             /* double support: drift correction of the second foot pose (S rows), 1/s; 0 = pure velocity constraint */
+    ifpc_real rcond_support;             /* below this rcond estimate of D21_RF the support solve is damped */
+    ifpc_real rcond_ext;                 /* below this rcond estimate of an extremity Jacobian its solve is damped */
+    ifpc_real limit_tol;                 /* tolerance on the measured joint limits, rad or m */
     int integrate_measured;              /* 0: integrate from the previous references (paper); 1: from the measured state */
     /* Redundancy resolution of extremity groups with more joints than task rows (no effect on their task
        accelerations, nor on square chains, the support leg or the posture joints): of the accelerations that
@@ -139,10 +143,10 @@ typedef struct {
        a = (band - distance to the limit) / band in [0, 1], the null-space target gets a push
        kL_p (band - distance) away from the limit and S_jj = 1 / sqrt(1 + limit_weight a^2): the joint keeps its
        target, the other joints carry the task. */
-    double kL_p[IFPC_NJ];                /* joint-limit push gain, 1/s^2 */
-    double limit_band[IFPC_NJ];          /* width of the band inside each limit, rad or m; 0 = no avoidance for that joint */
-    double limit_weight;                 /* extra weight of a joint at the limit in the minimum-norm inverse, >= 0 */
-    double armature[IFPC_NJ];            /* reflected rotor inertia of each joint, kg m^2 (kg for a prismatic joint): added to D11's
+    ifpc_real kL_p[IFPC_NJ];             /* joint-limit push gain, 1/s^2 */
+    ifpc_real limit_band[IFPC_NJ];       /* width of the band inside each limit, rad or m; 0 = no avoidance for that joint */
+    ifpc_real limit_weight;              /* extra weight of a joint at the limit in the minimum-norm inverse, >= 0 */
+    ifpc_real armature[IFPC_NJ];         /* reflected rotor inertia of each joint, kg m^2 (kg for a prismatic joint): added to D11's
                                             diagonal in the metric (a light joint with a heavy rotor, e.g. a wrist roll, is not free) */
     int inertia_weighted;                /* 1: the minimum-norm inverse of redundant groups in the metric M = D11 + diag(armature)
                                             of their joints (least kinetic energy: heavy joints such as the torso move least); 0: M = I */
@@ -151,41 +155,41 @@ typedef struct {
 /* References of one tick (motion generator output). Poses and twists of extremities are relative to B, in B axes. */
 typedef struct {
     int phase;                           /* ifpc_phase_t */
-    double Q[IFPC_NT];                   /* desired inertial wrench about RF, eq. 3 (= dh_S/dt), S axes, N and N m */
-    double iQ[IFPC_NT];                  /* desired momentum about RF h_S, eq. 4, N s and N m s */
-    double iiQ[IFPC_NT];                 /* eq. 5: linear rows m_T r_G (kg m), angular rows the integral of the angular rows of h_S since reset (N m s^2) */
-    double ext_pose[IFPC_NE1][16];       /* pose of each extremity in B, 4 x 4 homogeneous, row-major */
-    double ext_vel[IFPC_NE1][IFPC_NT];   /* twist of each extremity relative to B: (origin velocity ; angular velocity), B axes */
-    double ext_acc[IFPC_NE1][IFPC_NT];   /* its derivative (acceleration of the origin ; angular acceleration), B axes */
-    double posture[IFPC_NJ];             /* joint posture reference (posture joints and null-space target), rad or m */
+    ifpc_real Q[IFPC_NT];                /* desired inertial wrench about RF, eq. 3 (= dh_S/dt), S axes, N and N m */
+    ifpc_real iQ[IFPC_NT];               /* desired momentum about RF h_S, eq. 4, N s and N m s */
+    ifpc_real iiQ[IFPC_NT];              /* eq. 5: linear rows m_T r_G (kg m), angular rows the integral of the angular rows of h_S since reset (N m s^2) */
+    ifpc_real ext_pose[IFPC_NE1][16];    /* pose of each extremity in B, 4 x 4 homogeneous, row-major */
+    ifpc_real ext_vel[IFPC_NE1][IFPC_NT];/* twist of each extremity relative to B: (origin velocity ; angular velocity), B axes */
+    ifpc_real ext_acc[IFPC_NE1][IFPC_NT];/* its derivative (acceleration of the origin ; angular acceleration), B axes */
+    ifpc_real posture[IFPC_NJ];          /* joint posture reference (posture joints and null-space target), rad or m */
 } ifpc_ref_t;
 
 /* Outputs of one tick. On an error status the references hold the last valid ones. */
 typedef struct {
     int status;                          /* ifpc_status_t, also the return value of ifpc_tick */
     unsigned flags;                      /* IFPC_FLAG_* bits */
-    double rcond_support;                /* rcond estimate of the support solve (D21_RF, or the double-support system) */
-    double rcond_ext;                    /* smallest rcond estimate over the extremity groups (1 if none) */
-    double theta_ref[IFPC_NJ];           /* joint angle references for the next period (angle mode), rad or m */
-    double dtheta_ref[IFPC_NJ];          /* joint velocity references for the next period */
-    double ddtheta_ref[IFPC_NJ];         /* joint accelerations of this tick (eqs. 16, 19) */
-    double tau[IFPC_NJ];                 /* torque mode, eq. 13: D11 ddtheta_ref + vC1 + g1, N m or N (single-support model) */
-    double uF[IFPC_NT];                  /* commanded inertial wrench, eq. 20 */
-    double wrench[IFPC_NT];              /* desired ground wrench about RF, Q_RF = uF + g2, S axes */
-    double wrench_pred[IFPC_NT];         /* ground wrench the rigid model predicts for ddtheta_ref: D21 ddtheta_ref + vC2 + g2 */
-    double iQ[IFPC_NT];                  /* measured h_S (eq. 4) */
-    double iiQ[IFPC_NT];                 /* measured eq. 5 term (m_T r_G ; integral of the angular momentum since reset) */
-    double iiiQ_err[IFPC_NT];            /* integral of iiQ_ref - iiQ since reset (the third PID term) */
-    double ext_err[IFPC_NE1][IFPC_NT];   /* pose error of each extremity (position ; log(R_ref R^T)), B axes */
-    double closure_vel[IFPC_NT];         /* double support: twist of the second foot relative to S for dtheta_ref, in B axes (0 when the constraint holds); 0 in single support */
-    double base_err[IFPC_NT];            /* measured base pose minus the kinematic one (position ; log(R_meas R_kin^T)), S axes; 0 without base pose */
+    ifpc_real rcond_support;             /* rcond estimate of the support solve (D21_RF, or the double-support system) */
+    ifpc_real rcond_ext;                 /* smallest rcond estimate over the extremity groups (1 if none) */
+    ifpc_real theta_ref[IFPC_NJ];        /* joint angle references for the next period (angle mode), rad or m */
+    ifpc_real dtheta_ref[IFPC_NJ];       /* joint velocity references for the next period */
+    ifpc_real ddtheta_ref[IFPC_NJ];      /* joint accelerations of this tick (eqs. 16, 19) */
+    ifpc_real tau[IFPC_NJ];              /* torque mode, eq. 13: D11 ddtheta_ref + vC1 + g1, N m or N (single-support model) */
+    ifpc_real uF[IFPC_NT];               /* commanded inertial wrench, eq. 20 */
+    ifpc_real wrench[IFPC_NT];           /* desired ground wrench about RF, Q_RF = uF + g2, S axes */
+    ifpc_real wrench_pred[IFPC_NT];      /* ground wrench the rigid model predicts for ddtheta_ref: D21 ddtheta_ref + vC2 + g2 */
+    ifpc_real iQ[IFPC_NT];               /* measured h_S (eq. 4) */
+    ifpc_real iiQ[IFPC_NT];              /* measured eq. 5 term (m_T r_G ; integral of the angular momentum since reset) */
+    ifpc_real iiiQ_err[IFPC_NT];         /* integral of iiQ_ref - iiQ since reset (the third PID term) */
+    ifpc_real ext_err[IFPC_NE1][IFPC_NT];/* pose error of each extremity (position ; log(R_ref R^T)), B axes */
+    ifpc_real closure_vel[IFPC_NT];      /* double support: twist of the second foot relative to S for dtheta_ref, in B axes (0 when the constraint holds); 0 in single support */
+    ifpc_real base_err[IFPC_NT];         /* measured base pose minus the kinematic one (position ; log(R_meas R_kin^T)), S axes; 0 without base pose */
 } ifpc_out_t;
 
 /* Controller memory and scratch space: opaque, caller-owned, no pointers inside (copy it to snapshot the controller). */
 typedef struct {
     unsigned magic;                      /* set by ifpc_init */
     int ready;                           /* 1 after a successful ifpc_reset */
-    double dt;                           /* control period, s */
+    ifpc_real dt;                        /* control period, s */
     int second_foot;                     /* extremity index of the second foot, or -1 */
     int phase;                           /* phase of the last successful tick */
     long ticks;                          /* successful ticks since reset */
@@ -202,22 +206,22 @@ typedef struct {
     int group_nj[2][IFPC_NE1];
     int group_joints[2][IFPC_NE1][IFPC_NJ];
     /* memory */
-    double theta_meas[IFPC_NJ];          /* theta of the last evaluation of the model */
-    double theta_ref[IFPC_NJ];
-    double dtheta_ref[IFPC_NJ];
-    double ddtheta_ref[IFPC_NJ];
-    double tau[IFPC_NJ];
-    double h_prev[IFPC_NT];              /* measured h_S at the last tick (trapezoidal integral) */
-    double int_h[IFPC_NT];               /* integral of the measured h_S since reset */
-    double iii_err[IFPC_NT];             /* integral of iiQ_ref - iiQ since reset */
-    double foot_contact[16];             /* pose in S of the second foot when double support began */
+    ifpc_real theta_meas[IFPC_NJ];       /* theta of the last evaluation of the model */
+    ifpc_real theta_ref[IFPC_NJ];
+    ifpc_real dtheta_ref[IFPC_NJ];
+    ifpc_real ddtheta_ref[IFPC_NJ];
+    ifpc_real tau[IFPC_NJ];
+    ifpc_real h_prev[IFPC_NT];           /* measured h_S at the last tick (trapezoidal integral) */
+    ifpc_real int_h[IFPC_NT];            /* integral of the measured h_S since reset */
+    ifpc_real iii_err[IFPC_NT];          /* integral of iiQ_ref - iiQ since reset */
+    ifpc_real foot_contact[16];          /* pose in S of the second foot when double support began */
     /* scratch */
     ifpc_terms_t terms;                  /* model terms of the last evaluation */
-    double a[IFPC_ROWS_MAX * IFPC_NJ];
-    double b[IFPC_DIM_MAX];
-    double x[IFPC_DIM_MAX];
-    double work[2 * IFPC_DIM_MAX * IFPC_DIM_MAX + 4 * IFPC_DIM_MAX];
-    double chol[IFPC_NJ * IFPC_NJ];      /* Cholesky factor of the metric of a redundant group */
+    ifpc_real a[IFPC_ROWS_MAX * IFPC_NJ];
+    ifpc_real b[IFPC_DIM_MAX];
+    ifpc_real x[IFPC_DIM_MAX];
+    ifpc_real work[2 * IFPC_DIM_MAX * IFPC_DIM_MAX + 4 * IFPC_DIM_MAX];
+    ifpc_real chol[IFPC_NJ * IFPC_NJ];   /* Cholesky factor of the metric of a redundant group */
     int iwork[IFPC_DIM_MAX];
 } ifpc_state_t;
 
@@ -225,17 +229,17 @@ typedef struct {
 void ifpc_gains_default(ifpc_gains_t *g);
 
 /* Prepares st for period dt (0 < dt < 1 s) and the given second foot (extremity index, or -1 for none): derives the support chain from base_jac, the extremity groups and the posture joints; returns IFPC_OK, IFPC_BAD_ARG or IFPC_BAD_MODEL. */
-int ifpc_init(ifpc_state_t *st, double dt, int second_foot);
+int ifpc_init(ifpc_state_t *st, ifpc_real dt, int second_foot);
 
 /* Restarts the memory at the state theta[NJ], dtheta[NJ] (NULL: zero): references = state, integrals = 0, phase single; returns IFPC_OK, IFPC_BAD_INPUT (NaN/Inf), IFPC_OUT_OF_LIMITS (beyond IFPC_LIMIT_TOL), IFPC_NOT_READY or IFPC_BAD_ARG. */
-int ifpc_reset(ifpc_state_t *st, const double *theta, const double *dtheta);
+int ifpc_reset(ifpc_state_t *st, const ifpc_real *theta, const ifpc_real *dtheta);
 
 /* References that hold the last evaluated state: extremities at their current pose, zero momentum, iiQ = measured, posture = measured theta. */
 void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref);
 
 /* One control tick from the measured theta[NJ], dtheta[NJ] and optional measured base pose base_pose[16] (B in S, NULL if none); fills out and returns out->status. */
-int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const double *theta, const double *dtheta,
-              const double *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out);
+int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, const ifpc_real *dtheta,
+              const ifpc_real *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out);
 
 /* Joint index sets from ifpc_init: which 0 the support chain S -> B, 1 the second foot's chain, 2 the posture joints (in no chain); writes idx[NJ], returns the count (-1 for a bad argument). */
 int ifpc_joint_set(const ifpc_state_t *st, int which, int *idx);
@@ -250,7 +254,7 @@ size_t ifpc_sizeof(int which);
 int ifpc_layout(int which, int i, const char **name, size_t *offset, size_t *size);
 
 /* Copies a model vector compiled in to out[NJ]: 0 THETA_MIN, 1 THETA_MAX, 2 POSTURE; returns 0, or 1 for others. */
-int ifpc_model_vector(int which, double *out);
+int ifpc_model_vector(int which, ifpc_real *out);
 
 /* Model dimensions compiled in: 0 NJ, 1 NT, 2 NE, 3 PLANAR; -1 for others. */
 int ifpc_dim(int which);

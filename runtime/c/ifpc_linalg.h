@@ -1,5 +1,5 @@
 /*
- * ifpc_linalg: small dense linear algebra for the IFPC runtime (C99, double).
+ * ifpc_linalg: small dense linear algebra for the IFPC runtime (C99, ifpc_real: double or float).
  *
  * Model-independent: every size is an argument and every scratch buffer is the caller's.
  * Matrices are dense and row-major: element (r, c) of an R x C matrix is a[r * C + c].
@@ -13,10 +13,57 @@
 extern "C" {
 #endif
 
+/*
+ * The real type of the runtime, ifpc_real: double, or float when compiled with -DIFPC_REAL=float
+ * (for a folder written by `ifpc derive --real float`; ifpc.c checks at compile time that it is
+ * the type of the generated struct's fields). IFPC_C(0.5) spells a constant in that type (0.5 or
+ * 0.5f) and IFPC_SQRT, IFPC_FABS, IFPC_ATAN2, IFPC_HUGE the <math.h> names; the double build is
+ * the same code as before the macros. Thresholds that depend on the precision (docs/float.md):
+ * IFPC_RIGID_TOL, IFPC_TINY, IFPC_LA_LAMBDA_FLOOR.
+ */
+#ifndef IFPC_REAL
+#define IFPC_REAL double
+#endif
+#define IFPC_REAL_IS_double 0
+#define IFPC_REAL_IS_float 1
+#define IFPC_REAL_CAT_(a, b) a##b
+#define IFPC_REAL_CAT(a, b) IFPC_REAL_CAT_(a, b)
+/* 1 for a float build, 0 for double. */
+#define IFPC_FLOAT IFPC_REAL_CAT(IFPC_REAL_IS_, IFPC_REAL)
+#if IFPC_FLOAT != 0 && IFPC_FLOAT != 1
+#error "IFPC_REAL must be double or float"
+#endif
+
+typedef IFPC_REAL ifpc_real;
+
+#if IFPC_FLOAT
+#define IFPC_C(x) x##f
+#define IFPC_SQRT sqrtf
+#define IFPC_FABS fabsf
+#define IFPC_ATAN2 atan2f
+#define IFPC_HUGE HUGE_VALF
+/* Tolerance of the rigid-transform check of the input poses: about 170 float roundings (u = 6e-8), the
+   FLOAT_BUDGET of the model's configuration terms; a float32-rounded rotation is off by a few u. */
+#define IFPC_RIGID_TOL 1e-5f
+/* Smallest sine of the rotation logarithm divided by (FLT_MIN is 1.2e-38). */
+#define IFPC_TINY 1e-30f
+/* Floor of the damping, relative to the matrix scale s (lambda^2 = 1e-12 s^2 stays below the float rounding of the Gram entries). */
+#define IFPC_LA_LAMBDA_FLOOR 1e-6f
+#else
+#define IFPC_C(x) x
+#define IFPC_SQRT sqrt
+#define IFPC_FABS fabs
+#define IFPC_ATAN2 atan2
+#define IFPC_HUGE HUGE_VAL
+#define IFPC_RIGID_TOL 1e-6
+#define IFPC_TINY 1e-300
+#define IFPC_LA_LAMBDA_FLOOR 1e-12
+#endif
+
 /* Iterations of the Hager-Higham 1-norm estimator (it usually stops after 2 or 3). */
 #define IFPC_LA_NORMEST_ITERS 5
 
-/* Scratch doubles needed by ifpc_la_solve_damped for an m x n matrix (p = max(m, n)). */
+/* Scratch reals needed by ifpc_la_solve_damped for an m x n matrix (p = max(m, n)). */
 #define IFPC_LA_SOLVE_WORK(m, n) (2 * ((m) > (n) ? (m) : (n)) * ((m) > (n) ? (m) : (n)) + 4 * ((m) > (n) ? (m) : (n)))
 
 /* Scratch ints needed by ifpc_la_solve_damped for an m x n matrix. */
@@ -24,34 +71,34 @@ extern "C" {
 
 /* Result of ifpc_la_solve_damped. */
 typedef struct {
-    double rcond;   /* estimated reciprocal condition number of A (1-norm based), 0 when singular */
-    double lambda;  /* damping used (0: exact solve) */
+    ifpc_real rcond;/* estimated reciprocal condition number of A (1-norm based), 0 when singular */
+    ifpc_real lambda;  /* damping used (0: exact solve) */
     int damped;     /* 1 when the damped least-squares branch was taken */
 } ifpc_la_info_t;
 
 /* LU factorisation with partial pivoting of the n x n matrix a, in place (L below the diagonal, U above, 1 / U_kk on the diagonal); piv[n] receives the row swaps; returns 0, or 1 if a pivot is exactly zero. */
-int ifpc_la_lu(int n, double *a, int *piv);
+int ifpc_la_lu(int n, ifpc_real *a, int *piv);
 
 /* Solves A x = b (trans = 0) or A^T x = b (trans = 1) in place in b[n] with the factors of ifpc_la_lu. */
-void ifpc_la_lu_solve(int n, const double *lu, const int *piv, double *b, int trans);
+void ifpc_la_lu_solve(int n, const ifpc_real *lu, const int *piv, ifpc_real *b, int trans);
 
 /* Cholesky factorisation A = L L^T of the symmetric n x n matrix a (lower triangle read), in place: L strictly below the diagonal, 1 / L_jj on it, 0 above; returns 0, or 1 if A is not positive definite. */
-int ifpc_la_chol(int n, double *a);
+int ifpc_la_chol(int n, ifpc_real *a);
 
 /* Solves L x = b (trans = 0) or L^T x = b (trans = 1) in place in b[n] with the factor of ifpc_la_chol. */
-void ifpc_la_chol_solve_l(int n, const double *l, double *b, int trans);
+void ifpc_la_chol_solve_l(int n, const ifpc_real *l, ifpc_real *b, int trans);
 
 /* Solves L L^T x = b in place in b[n] with the factor of ifpc_la_chol. */
-void ifpc_la_chol_solve(int n, const double *l, double *b);
+void ifpc_la_chol_solve(int n, const ifpc_real *l, ifpc_real *b);
 
 /* 1-norm (largest absolute column sum) of the m x n matrix a. */
-double ifpc_la_norm1(int m, int n, const double *a);
+ifpc_real ifpc_la_norm1(int m, int n, const ifpc_real *a);
 
 /* Estimate of ||A^-1||_1 from the LU factors of the n x n matrix A (Hager-Higham, bounded iterations); w[2 n] scratch. */
-double ifpc_la_lu_inv_norm1(int n, const double *lu, const int *piv, double *w);
+ifpc_real ifpc_la_lu_inv_norm1(int n, const ifpc_real *lu, const int *piv, ifpc_real *w);
 
 /* Estimate of ||A^-1||_1 from the Cholesky factor of the symmetric n x n matrix A; w[2 n] scratch. */
-double ifpc_la_chol_inv_norm1(int n, const double *l, double *w);
+ifpc_real ifpc_la_chol_inv_norm1(int n, const ifpc_real *l, ifpc_real *w);
 
 /*
  * Solves A x = b for the m x n matrix a, exactly when A is well conditioned and by damped
@@ -66,17 +113,17 @@ double ifpc_la_chol_inv_norm1(int n, const double *l, double *w);
  * a[m n], b[m], x[n]; w[IFPC_LA_SOLVE_WORK(m, n)], iw[IFPC_LA_SOLVE_IWORK(m, n)] scratch; a and b are not modified.
  * Returns 0, or 1 if even the damped system failed (x is then zero).
  */
-int ifpc_la_solve_damped(int m, int n, const double *a, const double *b, double *x, double rcond_min,
-                         double *w, int *iw, ifpc_la_info_t *info);
+int ifpc_la_solve_damped(int m, int n, const ifpc_real *a, const ifpc_real *b, ifpc_real *x, ifpc_real rcond_min,
+                         ifpc_real *w, int *iw, ifpc_la_info_t *info);
 
 /* y[m] = A x for the m x n matrix a and x[n]. */
-void ifpc_la_gemv(int m, int n, const double *a, const double *x, double *y);
+void ifpc_la_gemv(int m, int n, const ifpc_real *a, const ifpc_real *x, ifpc_real *y);
 
 /* Rotation logarithm: w[3] such that R = exp([w]x) for the 3 x 3 rotation r (row-major), |w| <= pi; robust near 0 and pi. */
-void ifpc_la_so3_log(const double *r, double *w);
+void ifpc_la_so3_log(const ifpc_real *r, ifpc_real *w);
 
-/* 1 if every one of the n values is finite (no NaN, no Inf), else 0 (IEEE 754 binary64 doubles). */
-int ifpc_la_all_finite(int n, const double *x);
+/* 1 if every one of the n values is finite (no NaN, no Inf), else 0 (IEEE 754 binary64, or binary32 in a float build). */
+int ifpc_la_all_finite(int n, const ifpc_real *x);
 
 #ifdef __cplusplus
 }

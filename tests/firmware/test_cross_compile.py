@@ -59,13 +59,13 @@ def test_every_build_obeys_the_firmware_rules(report):
             assert b["checks"][rule], (key, rule)
         assert b["generated"]["data"] == 0 and b["generated"]["bss"] == 0, key
         assert b["loops"]["generated"]["loops"] == 0, key
-        if b["real"] == "double":
-            assert b["runtime"] == "built", key
-            assert b["runtime_size"]["data"] == 0 and b["runtime_size"]["bss"] == 0, key
-            assert b["loops"]["runtime"]["constant"] > 0, key
-        else:
+        assert b["runtime"] == "built", key
+        assert b["runtime_size"]["data"] == 0 and b["runtime_size"]["bss"] == 0, key
+        assert b["loops"]["runtime"]["constant"] > 0, key
+        assert b["image"]["with_runtime"] and "ifpc_tick" in b["stack"], key
+        if b["real"] == "float":
             # single precision end to end: only float math, no software-double helper
-            assert set(b["checks"]["external_calls"]) <= {"sinf", "cosf", "sqrtf", "atan2f", "fabsf"}, key
+            assert set(b["checks"]["external_calls"]) <= {"sinf", "cosf", "sqrtf", "atan2f", "fabsf", "memcpy", "memset"}, key
         assert b["checks"]["fits_flash"] and b["checks"]["fits_ram"], key
         assert b["stack"]["worst"] > 0
         # the disassembly estimate used for newlib's frames agrees with -fstack-usage on ours
