@@ -9,6 +9,9 @@ import subprocess
 import numpy as np
 import pytest
 
+from ifpc.derive.verify import folder_config
+from ifpc.runtime import load
+
 WARN = ["-Wall", "-Wextra", "-Werror", "-pedantic"]
 COMPILERS = [c for c in ("gcc", "clang") if shutil.which(c)]
 
@@ -77,3 +80,30 @@ def test_combined_terms_equal_single_terms(robot, compiled):
             assert np.all(full[:, others] == 0)
             np.testing.assert_allclose(t["ext_pose"].reshape(-1, 4, 4)[e], ext.pose, atol=1e-14)
             np.testing.assert_allclose(t["ext_jdot_dtheta"].reshape(-1, nt)[e], ext.jdot_dtheta, atol=1e-12)
+
+
+def test_generated_cmakelists_builds_a_static_library(repo, tmp_path):
+    """The folder's CMakeLists.txt: the static library a firmware project gets with add_subdirectory."""
+    assert shutil.which("cmake"), "cmake not found (scripts/setup.sh installs it)"
+    folder = repo / "generated" / "hrp2_sagittal"
+    app = tmp_path / "app"
+    app.mkdir()
+    (app / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.13)\nproject(app C)\n"
+        f'add_subdirectory("{folder}" "${{CMAKE_CURRENT_BINARY_DIR}}/model")\n'
+        "add_executable(app main.c)\ntarget_link_libraries(app PRIVATE hrp2_sagittal)\n")
+    (app / "main.c").write_text(
+        '#include "hrp2_sagittal.h"\n#include <stdio.h>\n'
+        "int main(void) { double th[HRP2_SAGITTAL_NJ] = HRP2_SAGITTAL_POSTURE, z[HRP2_SAGITTAL_NJ] = {0};\n"
+        "  hrp2_sagittal_terms_t t; hrp2_sagittal_terms(th, z, &t); printf(\"%.17g\\n\", t.com[2]); return 0; }\n")
+    build = tmp_path / "build"
+    for cmd in (["cmake", "-S", str(app), "-B", str(build), "-DCMAKE_C_FLAGS=-Wall -Wextra -Werror -pedantic"],
+                ["cmake", "--build", str(build)]):
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        assert res.returncode == 0, res.stdout + res.stderr
+    out = subprocess.run([str(build / "app")], capture_output=True, text=True, check=True).stdout
+    model = load(folder)
+    # the posture macro, read back through the Python binding of the same folder
+    _, config = folder_config(folder)
+    posture = np.array([config.posture.get(n, 0.0) for n in model.joint_names])
+    assert float(out) == model.com(posture)[2]
