@@ -10,6 +10,7 @@ import argparse
 import difflib
 import importlib
 import importlib.util
+import json
 import sys
 import time
 from pathlib import Path
@@ -68,7 +69,7 @@ def cmd_derive(args) -> int:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
         print(f"wrote {path} (closed-form D21, vC2, g2)")
-    ops = {f["name"]: f["ops"] for f in gen.last_manifest["functions"]}
+    ops = {f["name"]: f["ops"] for f in json.loads(files["MANIFEST.json"])["functions"]}
     print(f"wrote {dest} ({len(files)} files) in {time.perf_counter() - t0:.1f} s; "
           f"ops: d21 {ops['d21']}, mass_matrix {ops['mass_matrix']}, terms {ops['terms']}")
     return 0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from .codegen import Generator
@@ -37,7 +36,6 @@ def derive(config_path, *, out=None, backend: str = "casadi", real: str = "doubl
     dest = Path(out) if out is not None else default_out(config.name + ("_sympy" if backend == "sympy" else ""))
     gen = Generator(config, tree, derived, real=FLOAT if real == "float" else DOUBLE, backend=backend, dest=dest)
     files = gen.render()
-    gen.last_manifest = json.loads(files["MANIFEST.json"])
     gen.latex = None
     if latex:
         from .sympy_backend import latex_markdown

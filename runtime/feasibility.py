@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .motion import PLANAR_ROWS, Scenario, zmp_from_wrench
+from .motion import PLANAR_ROWS, Scenario, so3_log, zmp_from_wrench
 
 TOL = 1e-9
 
@@ -184,14 +184,6 @@ def joint_limits(model) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
-def _log3(R: np.ndarray) -> np.ndarray:
-    """w with R = exp([w]x), |w| < pi (the rotations here stay far from pi)."""
-    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    a = np.arccos(c)
-    w = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    return w if a < 1e-9 else w * a / np.sin(a)
-
-
 @dataclass(frozen=True)
 class ReachReport:
     """Inverse kinematics of the B-frame extremity references along the motion.
@@ -261,7 +253,7 @@ def check_reach(sc: Scenario, model, dt: float = 0.01, iterations: int = 6) -> R
             J = np.zeros((len(rows), len(joints)))
             for c, j in enumerate(x.joints):
                 J[:, col[j]] = x.jac[:, c]
-            err6 = np.concatenate([e.pos - x.pose[:3, 3], _log3(e.rot @ x.pose[:3, :3].T)])
+            err6 = np.concatenate([e.pos - x.pose[:3, 3], so3_log(e.rot @ x.pose[:3, :3].T)])
             Js.append(J)
             es.append(err6[rows])
         return np.vstack(Js), np.concatenate(es)

@@ -529,7 +529,7 @@ def _common(model, name, duration, dt, com, extremities, phases, sole, theta0, s
                     posture_blend=posture_blend)
 
 
-def _so3_log(R: np.ndarray) -> np.ndarray:
+def so3_log(R: np.ndarray) -> np.ndarray:
     """w with R = exp([w]x), for rotations away from pi."""
     c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
     a = math.acos(c)
@@ -576,7 +576,7 @@ def plan_posture(model, plans: Mapping[str, ExtremityPlan], theta0, t_end: float
             for c, j in enumerate(x.joints):
                 J[6 * k:6 * k + 6, col[j]] = x.jac[:, c]
             d = ders[n][:, i]
-            err = np.concatenate([d[0] - x.pose[:3, 3], _so3_log(plans[n].rot @ x.pose[:3, :3].T)])
+            err = np.concatenate([d[0] - x.pose[:3, 3], so3_log(plans[n].rot @ x.pose[:3, :3].T)])
             step[6 * k:6 * k + 6] = err + dt * np.concatenate([d[1], np.zeros(3)])
         q = theta[joints]
         a_lo = np.clip((width - (q - lo)) / width, 0.0, None)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ifpc.runtime.feasibility import convex_hull  # noqa: F401  (re-exported: the one hull)
 from ifpc.sim.convert import spatial_rotlin_to_linang
 
 __all__ = ["contact_wrench", "contact_wrenches", "ft_wrench", "foot_ft_wrench", "zmp", "planar", "State", "state",
@@ -175,27 +176,6 @@ def rect_corners(rect, R=None, p=None) -> np.ndarray:
     if R is not None:
         local = local @ np.asarray(R).T + np.asarray(p)
     return local[:, :2]
-
-
-def convex_hull(points) -> np.ndarray:
-    """Counter-clockwise convex hull (monotone chain) of 2D points."""
-    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
 
 
 def polygon_margin(point, hull) -> float:

@@ -8,17 +8,16 @@ per-body momentum sums, finite differences, reduced Lagrangian, closed forms).
 from __future__ import annotations
 
 import math
-import sysconfig
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from ifpc.derive.config import erd_share_dir
 from ifpc.derive.reference import PinocchioReference
 
 # example-robot-data ships files only, under <site-packages>/cmeel.prefix/share
-ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+ERD = erd_share_dir()
 TALOS_URDF = ERD / "talos_data" / "robots" / "talos_reduced.urdf"
 TALOS_SRDF = ERD / "talos_data" / "srdf" / "talos.srdf"
 

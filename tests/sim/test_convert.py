@@ -2,19 +2,16 @@
 
 from __future__ import annotations
 
-import sysconfig
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
+from ifpc.derive.config import erd_share_dir
+
 from ifpc.sim import convert
 
-TALOS_URDF = (
-    Path(sysconfig.get_paths()["purelib"])
-    / "cmeel.prefix/share/example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
-)
+TALOS_URDF = erd_share_dir() / "talos_data" / "robots" / "talos_reduced.urdf"
 
 
 def _random_quat(rng):

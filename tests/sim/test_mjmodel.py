@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-import sysconfig
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
+from ifpc.derive.config import erd_share_dir
+
 from ifpc.sim.mjcheck import build_model, mujoco_terms
 from ifpc.sim.mjmodel import clean_urdf, frame_pose, load_spec
 
-TALOS_URDF = (
-    Path(sysconfig.get_paths()["purelib"])
-    / "cmeel.prefix/share/example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
-)
+TALOS_URDF = erd_share_dir() / "talos_data" / "robots" / "talos_reduced.urdf"
 SUPPORT = "right_sole_link"
 
 
