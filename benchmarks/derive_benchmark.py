@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 import tempfile
@@ -19,18 +18,18 @@ from bundled import ROBOTS  # noqa: E402
 
 from ifpc.derive.codegen import write_folder  # noqa: E402
 from ifpc.derive.pipeline import derive  # noqa: E402
+from ifpc.manifest import Manifest  # noqa: E402
 
 
 def bench(name: str, cfg: Path, tmp: Path) -> dict:
     t0 = time.perf_counter()
-    gen, files = derive(cfg, out=tmp / name)
+    files = derive(cfg, out=tmp / name).files
     t_derive = time.perf_counter() - t0
     write_folder(files, tmp / name)
     folder = tmp / name
     srcs = sorted((folder / "src").glob("*.c"))
     c_bytes = sum(p.stat().st_size for p in srcs)
-    manifest = json.loads(files["MANIFEST.json"])
-    ops = {f["name"]: f["ops"] for f in manifest["functions"]}
+    ops = Manifest.load(folder).ops()
     # Compile time at -O2, all sources, one compiler process per file, sequential (the worst case).
     t0 = time.perf_counter()
     for src in srcs:

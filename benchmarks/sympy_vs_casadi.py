@@ -8,7 +8,6 @@ timed with benchmarks/terms_bench.c (-O2, 20000 calls).
 
 from __future__ import annotations
 
-import json
 import re
 import subprocess
 import sys
@@ -23,6 +22,7 @@ from bundled import ROBOTS  # noqa: E402
 
 from ifpc.derive.codegen import write_folder  # noqa: E402
 from ifpc.derive.pipeline import derive  # noqa: E402
+from ifpc.manifest import Manifest  # noqa: E402
 
 MODELS = {
     "hrp2_sagittal": ROBOTS["hrp2_sagittal"],
@@ -33,12 +33,11 @@ BACKENDS = ("casadi", "sympy")
 
 def run(name: str, cfg: Path, backend: str, tmp: Path) -> dict:
     t0 = time.perf_counter()
-    gen, files = derive(cfg, out=tmp / f"{name}_{backend}", backend=backend)
+    res = derive(cfg, out=tmp / f"{name}_{backend}", backend=backend)
     t_derive = time.perf_counter() - t0
-    write_folder(files, gen.dest)
-    folder = gen.dest
-    manifest = json.loads(files["MANIFEST.json"])
-    ops = {f["name"]: f["ops"] for f in manifest["functions"]}
+    write_folder(res.files, res.dest)
+    folder = res.dest
+    ops = Manifest.load(folder).ops()
     c_kb = sum(p.stat().st_size for p in (folder / "src").glob("*.c")) / 1024
     exe = tmp / f"bench_{name}_{backend}"
     subprocess.run(["cc", "-std=c99", "-O2", f"-I{folder / 'include'}", f"-DBENCH_HEADER=\"{name}.h\"",

@@ -13,6 +13,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..conventions import Sole
+
 ERD_PREFIX = "example-robot-data:"
 _C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _C_KEYWORDS = frozenset(
@@ -27,7 +29,7 @@ _TOP_KEYS = {
 }
 _REQUIRED = ("name", "model", "support_frame", "base_frame")
 _EXTREMITY_KEYS = {"name", "frame"}
-_SOLE_KEYS = ("x_front", "x_back", "y_left", "y_right")
+_SOLE_KEYS = Sole.KEYS
 
 
 class ConfigError(ValueError):
@@ -40,16 +42,6 @@ class Extremity:
 
     name: str
     frame: str
-
-
-@dataclass(frozen=True)
-class Sole:
-    """The support sole rectangle around RF, in S axes, metres (paper Fig. 3)."""
-
-    x_front: float
-    x_back: float
-    y_left: float
-    y_right: float
 
 
 @dataclass(frozen=True)

@@ -2,23 +2,42 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
+from ..bundled import default_out
 from .codegen import Generator
-from .config import ConfigError, load_config
+from .config import ConfigError, RobotConfig, load_config
 from .emit import DOUBLE, FLOAT
-from .model import build_tree
-from .specs import build_terms
+from .model import Tree, build_tree
+from .specs import Derived, build_terms
 
 
-def derive(config_path, *, out=None, backend: str = "casadi", real: str = "double", latex=None):
-    """Derive and render a robot's folder in memory: returns (generator, {relative path: bytes}).
+@dataclass(frozen=True)
+class DeriveResult:
+    """What `derive` produced, in memory: the folder's files, on request the closed-form document,
+    and the config, tree and symbolic terms they came from."""
 
-    With `latex` (a path, SymPy backend only) the closed-form model is rendered too, as
-    `gen.latex = (path, markdown text)`; nothing is written here.
+    dest: Path                          # where the folder belongs
+    files: dict[str, bytes]             # relative path -> bytes
+    latex: tuple[Path, str] | None      # (path, Markdown text) with `latex`, else None
+    config: RobotConfig
+    tree: Tree
+    derived: Derived
+
+
+def _shown(path: Path) -> str:
+    """A path as the regeneration command in a document prints it: relative to the current folder
+    (the checkout, when regenerating the bundled docs), else its bare name (no absolute path)."""
+    path, here = Path(path).resolve(), Path.cwd().resolve()
+    return path.relative_to(here).as_posix() if path.is_relative_to(here) else path.name
+
+
+def derive(config_path, *, out=None, backend: str = "casadi", real: str = "double", latex=None) -> DeriveResult:
+    """Derive and render a robot's folder in memory; nothing is written here.
+
+    With `latex` (a path, SymPy backend only) the closed-form model is rendered too.
     """
-    from .cli import default_out
-
     config = load_config(config_path)
     if backend == "sympy" and not config.planar:
         raise ConfigError(f"{config.path}: key 'planar': --backend sympy derives sagittal models only "
@@ -36,16 +55,10 @@ def derive(config_path, *, out=None, backend: str = "casadi", real: str = "doubl
     dest = Path(out) if out is not None else default_out(config.name + ("_sympy" if backend == "sympy" else ""))
     gen = Generator(config, tree, derived, real=FLOAT if real == "float" else DOUBLE, backend=backend, dest=dest)
     files = gen.render()
-    gen.latex = None
+    doc = None
     if latex:
         from .sympy_backend import latex_markdown
 
-        from .cli import REPO
-
-        def shown(path: Path) -> str:
-            path = Path(path).resolve()
-            return path.relative_to(REPO).as_posix() if path.is_relative_to(REPO) else path.name
-
-        command = f"ifpc derive {shown(config.path)} --backend sympy --latex {shown(latex)}"
-        gen.latex = (Path(latex), latex_markdown(derived, tree, config, command))
-    return gen, files
+        command = f"ifpc derive {_shown(config.path)} --backend sympy --latex {_shown(latex)}"
+        doc = (Path(latex), latex_markdown(derived, tree, config, command))
+    return DeriveResult(gen.dest, files, doc, config, tree, derived)

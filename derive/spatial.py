@@ -27,15 +27,6 @@ def const(a: np.ndarray) -> ca.SX:
     return ca.SX(ca.DM(a))
 
 
-def skew(a: ca.SX) -> ca.SX:
-    """[a]x such that [a]x b = a x b."""
-    return ca.vertcat(
-        ca.horzcat(0, -a[2], a[1]),
-        ca.horzcat(a[2], 0, -a[0]),
-        ca.horzcat(-a[1], a[0], 0),
-    )
-
-
 def axis_rotation(axis: np.ndarray, c: ca.SX, s: ca.SX) -> ca.SX:
     """Rotation by angle q about a constant unit axis, given c = cos q and s = sin q.
 

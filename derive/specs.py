@@ -16,15 +16,8 @@ from .algorithms.crba import crba
 from .algorithms.jacobians import base_jacobian, extremity_jacobian
 from .algorithms.kinematics import Kinematics
 from .algorithms.rnea import rnea
+from ..conventions import G0, PLANAR_ROWS
 from .model import Tree
-
-G0 = 9.81
-PLANAR_ROWS = (0, 2, 4)  # (x, z, pitch about y) of the 6D (x, y, z, rx, ry, rz) rows
-
-INPUT_DOCS = {
-    "theta": "joint angles theta (rad or m), in joint_names order",
-    "dtheta": "joint velocities dtheta (rad/s or m/s)",
-}
 
 
 @dataclass(frozen=True)

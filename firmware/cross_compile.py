@@ -622,7 +622,7 @@ def float_folder(robot: str, build_dir: Path) -> Path:
     from ifpc.derive.pipeline import derive
 
     dest = build_dir / f"{robot}-float" / robot
-    _, files = derive(ROBOTS[robot], out=dest, real="float")
+    files = derive(ROBOTS[robot], out=dest, real="float").files
     if diff_folder(files, dest):
         write_folder(files, dest)
     return dest

@@ -9,7 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from ifpc.derive.verify import folder_config
+from ifpc.verify.checks import folder_config
 from ifpc.runtime import load
 
 WARN = ["-Wall", "-Wextra", "-Werror", "-pedantic"]

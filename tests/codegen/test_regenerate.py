@@ -14,7 +14,7 @@ from ifpc.derive.pipeline import derive
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_committed_folder_is_up_to_date(name, repo):
-    _, files = derive(ROBOTS[name], out=repo / "generated" / name)
+    files = derive(ROBOTS[name], out=repo / "generated" / name).files
     diff = diff_folder(files, repo / "generated" / name)
     assert not diff, "generated/ is stale; run `ifpc derive robots/...`:\n" + "\n".join(diff[:60])
 

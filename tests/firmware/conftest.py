@@ -20,7 +20,7 @@ def float_folder(tmp_path_factory):
     def get(name: str) -> Path:
         if name not in cache:
             dest = base / name
-            _, files = derive(ROBOTS[name], out=dest, real="float")
+            files = derive(ROBOTS[name], out=dest, real="float").files
             write_folder(files, dest)
             cache[name] = dest
         return cache[name]

@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from ifpc.derive.verify import FLOAT_BUDGET, check_mujoco, check_pinocchio, float_budget, folder_config, verify_folder
+from ifpc.verify.checks import FLOAT_BUDGET, check_mujoco, check_pinocchio, float_budget, folder_config, verify_folder
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion", "-Wconversion", "-Wfloat-conversion"]
 COMPILERS = [c for c in ("gcc", "clang") if shutil.which(c)]

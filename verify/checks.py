@@ -13,14 +13,19 @@ from __future__ import annotations
 
 import fnmatch
 import hashlib
-import json
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from .config import ConfigError, RobotConfig, load_config
+from ifpc.derive.config import ConfigError, RobotConfig, load_config
+from ifpc.manifest import Manifest, ManifestError
+from ifpc.runtime import load
+from ifpc.sim.mjcheck import build_model, mujoco_terms
+
+from .reference import PinocchioReference
 
 
 # Largest relative error (as Error.rel) a float build may have against Pinocchio in double, by
@@ -125,31 +130,29 @@ class Report:
         return "\n".join(lines)
 
 
-def folder_config(folder: Path) -> tuple[dict, RobotConfig]:
-    """The manifest of a generated folder and the robot config it was derived from."""
-    manifest_path = folder / "MANIFEST.json"
-    if not manifest_path.is_file():
-        raise ConfigError(f"{folder}: no MANIFEST.json (not a folder written by `ifpc derive`)")
-    manifest = json.loads(manifest_path.read_text())
-    cfg_path = (folder / manifest["config"]["file"]).resolve()
+def folder_config(folder: Path) -> tuple[Manifest, RobotConfig]:
+    """The manifest of a generated folder and the robot config it was derived from (unchanged since)."""
+    try:
+        manifest = Manifest.load(folder)
+    except ManifestError as exc:
+        raise ConfigError(str(exc)) from None
+    cfg_path = manifest.config_path
     if not cfg_path.is_file():
-        raise ConfigError(f"{manifest_path}: config '{manifest['config']['file']}' not found next to the folder")
+        raise ConfigError(f"{manifest.folder / 'MANIFEST.json'}: config '{manifest.config_file}' not found next to the folder")
     config = load_config(cfg_path)
-    if hashlib.sha256(config.text.encode()).hexdigest() != manifest["config"]["sha256"]:
+    if hashlib.sha256(config.text.encode()).hexdigest() != manifest.config_sha256:
         raise ConfigError(f"{cfg_path}: changed since {folder} was generated; run `ifpc derive {cfg_path}` first")
-    if config.model_sha256 != manifest["model"]["sha256"]:
+    if config.model_sha256 != manifest.model_sha256:
         raise ConfigError(f"{config.model_path}: model file changed since {folder} was generated; run `ifpc derive` first")
     return manifest, config
 
 
 def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: float, progress=None,
                     budget: bool = False) -> Report:
-    """Every term of the compiled folder against ifpc.derive.reference on seeded random states.
+    """Every term of the compiled folder against ifpc.verify.reference on seeded random states.
 
     budget=True (float folders): each term against its FLOAT_BUDGET entry instead of tol.
     """
-    from .reference import PinocchioReference
-
     ref = PinocchioReference(
         config.model_path, joint_names=model.joint_names, locked=config.locked,
         support_frame=config.support_frame, support_offset=config.support_offset,
@@ -194,10 +197,6 @@ def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float 
 
     budget=True (float folders): each term against its FLOAT_BUDGET entry instead of tol.
     """
-    from ifpc.sim.mjcheck import build_model, mujoco_terms
-
-    from .reference import PinocchioReference
-
     mj = build_model(config.model_path)
     ref = PinocchioReference(
         config.model_path, joint_names=model.joint_names, locked=config.locked,
@@ -222,10 +221,6 @@ def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-1
 
     A float folder is checked against FLOAT_BUDGET, term by term (tol then applies to double folders only).
     """
-    from tqdm import tqdm
-
-    from ifpc.runtime import load
-
     out = out or sys.stdout
     folder = Path(folder)
     if states < 1:

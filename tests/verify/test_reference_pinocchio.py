@@ -1,4 +1,4 @@
-"""Self-consistency checks of the Pinocchio reference (ifpc.derive.reference).
+"""Self-consistency checks of the Pinocchio reference (ifpc.verify.reference).
 
 Every check below uses a code path different from the one used by the reference
 (own constraint elimination via Jacobian time variations, RNEA base wrench,
@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 from ifpc.derive.config import erd_share_dir
-from ifpc.derive.reference import PinocchioReference
+from ifpc.verify.reference import PinocchioReference
 
 # example-robot-data ships files only, under <site-packages>/cmeel.prefix/share
 ERD = erd_share_dir()

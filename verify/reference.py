@@ -30,9 +30,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ifpc.conventions import PLANAR_ROWS
+
 __all__ = ["PinocchioReference"]
 
-_PLANAR_ROWS = [0, 2, 4]  # x, z, pitch(ry) of the 6D (linear; angular) rows
 _SUPPORT_FRAME_NAME = "__ifpc_support__"
 # Limits larger than this (rad or m) are treated as "no limit" by random_state.
 _ABSURD_LIMIT = 1.0e3
@@ -132,7 +133,7 @@ class PinocchioReference:
         self.g0 = float(g0)
         self.planar = bool(planar)
         self.nt = 3 if self.planar else 6
-        self._rows = _PLANAR_ROWS if self.planar else list(range(6))
+        self._rows = list(PLANAR_ROWS) if self.planar else list(range(6))
 
         # ---- joints -------------------------------------------------------
         joint_names = list(joint_names)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ifpc.derive.verify import check_mujoco, check_pinocchio, folder_config, verify_folder
+from ifpc.verify.checks import check_mujoco, check_pinocchio, folder_config, verify_folder
 
 pytestmark = pytest.mark.reference
 

@@ -1,0 +1,264 @@
+"""The `ifpc` command: derive, verify, check-motion, sim.
+
+    ifpc derive CONFIG [--out DIR] [--check] [--backend casadi|sympy] [--real double|float] [--latex PATH]
+    ifpc verify FOLDER [--states N] [--seed N] [--tol X] [--no-mujoco]
+    ifpc check-motion SCENARIO [--mu 1.0] [--scale 1.0] [--dt 0.005] [--csv margins.csv]
+    ifpc sim SCENARIO --out DIR [--duration S] [--video] [--mu 1.0] [--scale 1.0]
+
+CONFIG and FOLDER may name a bundled robot ("talos", "hrp2_sagittal") instead of a path.
+Every user error is one line on stderr, `ifpc: <what is wrong and where>`, with exit code 2;
+a failed check exits 1 (verify: a term out of tolerance; check-motion: infeasible; sim: a check
+of the run failed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import difflib
+import math
+import sys
+import time
+from pathlib import Path
+
+from . import bundled
+from .derive.config import ConfigError
+from .manifest import Manifest, ManifestError
+
+
+def _fail(msg: str) -> int:
+    print(f"ifpc: {msg}", file=sys.stderr)
+    return 2
+
+
+def _derive_command(args) -> str:
+    """The `ifpc derive` command line that regenerates what `args` checks."""
+    parts = ["ifpc derive", str(args.config)]
+    if args.out is not None:
+        parts += ["--out", str(args.out)]
+    if args.backend != "casadi":
+        parts += ["--backend", args.backend]
+    if args.real != "double":
+        parts += ["--real", args.real]
+    if args.latex is not None:
+        parts += ["--latex", str(args.latex)]
+    return " ".join(parts)
+
+
+# -- derive ----------------------------------------------------------------------------
+def cmd_derive(args) -> int:
+    from .derive.codegen import diff_folder, write_folder
+    from .derive.pipeline import derive
+
+    t0 = time.perf_counter()
+    res = derive(bundled.config_path(args.config), out=args.out, backend=args.backend, real=args.real, latex=args.latex)
+    dest, files = res.dest, res.files
+    if args.check:
+        diff = diff_folder(files, dest)
+        if res.latex is not None:
+            path, text = res.latex
+            if not path.is_file():
+                diff.append(f"missing file: {path}")
+            elif path.read_text(encoding="utf-8") != text:
+                diff.extend(difflib.unified_diff(path.read_text(encoding="utf-8").splitlines(), text.splitlines(),
+                                                 fromfile=f"{path} (on disk)", tofile=f"{path} (regenerated)", lineterm="", n=2))
+        if diff:
+            print("\n".join(diff))
+            print(f"ifpc: {dest} is out of date ({len(diff)} diff lines); regenerate with `{_derive_command(args)}`",
+                  file=sys.stderr)
+            return 1
+        print(f"{dest}: up to date ({len(files)} files, {time.perf_counter() - t0:.1f} s)")
+        return 0
+    write_folder(files, dest)
+    if res.latex is not None:
+        path, text = res.latex
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+        print(f"wrote {path} (closed-form D21, vC2, g2)")
+    ops = Manifest.load(dest).ops()
+    print(f"wrote {dest} ({len(files)} files) in {time.perf_counter() - t0:.1f} s; "
+          f"ops: d21 {ops['d21']}, mass_matrix {ops['mass_matrix']}, terms {ops['terms']}")
+    return 0
+
+
+# -- verify ----------------------------------------------------------------------------
+def cmd_verify(args) -> int:
+    from .verify.checks import verify_folder
+
+    return verify_folder(bundled.generated_folder(args.folder), states=args.states, seed=args.seed, tol=args.tol, mujoco=not args.no_mujoco)
+
+
+# -- check-motion ----------------------------------------------------------------------
+def cmd_check_motion(args) -> int:
+    from .runtime.feasibility import check_motion
+    from .runtime.load import BuildError, load
+    from .runtime.motion import SCENARIOS, UnknownScenario, generated_folder, scenario
+
+    if args.scenario not in SCENARIOS:
+        return _fail(str(UnknownScenario(f"unknown scenario '{args.scenario}' (valid: {', '.join(SCENARIOS)})")))
+    if not (args.mu > 0 and math.isfinite(args.mu)):
+        return _fail(f"--mu must be a positive number, got {args.mu}")
+    if not (args.scale >= 0 and math.isfinite(args.scale)):
+        return _fail(f"--scale must be a non-negative number, got {args.scale}")
+    if args.dt is not None and not (args.dt > 0 and math.isfinite(args.dt)):
+        return _fail(f"--dt must be a positive number, got {args.dt}")
+    folder = bundled.generated_folder(args.folder) if args.folder else generated_folder(args.scenario)
+    try:
+        model = load(folder)
+    except (FileNotFoundError, BuildError) as exc:
+        return _fail(str(exc).splitlines()[0])
+    try:
+        sc = scenario(args.scenario, model, scale=args.scale, centred=args.centred)
+    except ValueError as exc:
+        return _fail(str(exc))
+    rep = check_motion(sc, mu=args.mu, dt=args.dt)
+
+    dt = args.dt or sc.dt
+    print(f"{sc.name}: {sc.robot}{' (planar)' if sc.planar else ''}, {sc.duration:g} s sampled every {dt:g} s, "
+          f"mu = {args.mu:g}, CoM amplitude scale = {args.scale:g}{', ellipse centred' if args.centred else ''}")
+    if sc.description:
+        print(f"  {sc.description}")
+    peak, tp = rep.peak_zmp()
+    print(f"  peak desired |ZMP - RF|{'':<16} {peak:9.4f} m  at t = {tp:6.3f} s")
+    if sc.steady is not None:
+        peak, tp = rep.peak_zmp(sc.steady)
+        span = f"[{sc.steady[0]:g}, {sc.steady[1]:g}] s"
+        print(f"  peak desired |ZMP - RF| in {span:<12} {peak:9.4f} m  at t = {tp:6.3f} s  (full amplitude)")
+    labels = {"zmp_margin": "ZMP margin", "fz": "f_z", "friction_margin": "friction mu f_z - |f_t|"}
+    phases = list(dict.fromkeys(rep.phase.tolist()))
+    for ph in [None] + (phases if len(phases) > 1 else []):
+        where = "" if ph is None else f" ({ph})"
+        for k, (v, t) in rep.worst(ph).items():
+            val = f"{v:9.4f}" if math.isfinite(v) else "     none"
+            note = "  (f_z <= 0: no ZMP)" if not math.isfinite(v) else ""
+            print(f"  worst {labels[k] + where:<33} {val} {rep.UNITS[k]:<2} at t = {t:6.3f} s{note}")
+    if args.csv:
+        _write_csv(Path(args.csv), rep)
+    bad = [labels[k] + " violated" for k in rep.violations()]
+    if args.kinematics:
+        from .runtime.feasibility import check_reach
+
+        reach = check_reach(sc, model)
+        w = reach.worst()
+        lost = f" (lost the path at t = {reach.t[-1]:g} s)" if reach.t[-1] < sc.duration - 1e-9 else ""
+        print(f"  kinematics: inverse kinematics of {', '.join(reach.extremities) or 'no B-frame extremity'} "
+              f"from theta0{lost}")
+        print(f"  worst joint-limit margin{'':<14} {w['joint_margin'][0]:9.4f}    at t = {w['joint_margin'][1]:6.3f} s"
+              f"  ({w['joint_margin'][2]})")
+        print(f"  smallest Jacobian singular value{'':<6} {w['sigma_min'][0]:9.4f}    at t = {w['sigma_min'][1]:6.3f} s")
+        first = reach.first_violation()
+        if first is not None:
+            bad.append(f"joint limits or reach ({first[1]} at t = {first[0]:.3f} s)")
+    if bad:
+        print(f"infeasible: {'; '.join(bad)}")
+        return 1
+    print("feasible")
+    return 0
+
+
+def _write_csv(path: Path, rep) -> None:
+    """The margins of a feasibility report over time, one row per sample."""
+    with path.open("w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(("t", "phase", "zmp_x", "zmp_y", "zmp_margin", "fz", "friction_margin"))
+        for i in range(rep.t.size):
+            w.writerow((f"{rep.t[i]:.6f}", rep.phase[i], *(f"{v:.9g}" for v in (
+                rep.zmp[i, 0], rep.zmp[i, 1], rep.zmp_margin[i], rep.fz[i], rep.friction_margin[i]))))
+
+
+# -- sim -------------------------------------------------------------------------------
+def cmd_sim(args) -> int:
+    from .runtime.load import BuildError
+    from .sim.scenarios import ScenarioError, run_scenario
+    from .sim.video import VideoUnavailable
+
+    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
+        return _fail(f"--duration must be a positive number of seconds, got {args.duration}")
+    if not (args.scale >= 0 and math.isfinite(args.scale)):
+        return _fail(f"--scale must be a non-negative number, got {args.scale}")
+    if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
+        return _fail(f"--settle must be a non-negative number of seconds, got {args.settle}")
+    if not (args.mu > 0 and math.isfinite(args.mu)):
+        return _fail(f"--mu must be a positive number, got {args.mu}")
+    try:
+        res = run_scenario(args.scenario, args.out, duration=args.duration,
+                           folder=None if args.folder is None else bundled.generated_folder(args.folder), mu=args.mu,
+                           scale=args.scale, video=args.video, progress=not args.quiet, settle=args.settle)
+    except (ScenarioError, VideoUnavailable, FileNotFoundError, BuildError) as exc:
+        return _fail(str(exc).splitlines()[0])
+    return 0 if all(ok for _, ok, _ in res.checks) else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ifpc", description="Inertial Forces Posture Controller: model derivation, verification, runtime and simulation.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    d = sub.add_parser("derive", help="derive the model terms of a robot config and emit C99")
+    d.add_argument("config", help=f"robot config (TOML), or a bundled robot ({', '.join(bundled.names())})")
+    d.add_argument("--out", type=Path, default=None, help="output folder (default: generated/<name>/, generated/<name>_sympy/ with --backend sympy)")
+    d.add_argument("--check", action="store_true", help="do not write: fail with a diff if the folder is not what would be generated")
+    d.add_argument("--backend", choices=("casadi", "sympy"), default="casadi", help="derivation: CasADi spatial recursions (default) or SymPy Euler-Lagrange (planar only)")
+    d.add_argument("--real", choices=("double", "float"), default="double", help="C floating-point type")
+    d.add_argument("--latex", type=Path, default=None, metavar="PATH",
+                   help="with --backend sympy: also write the closed-form D21, vC2, g2 as Markdown with LaTeX to PATH")
+    d.set_defaults(func=cmd_derive)
+
+    v = sub.add_parser("verify", help="check a generated folder against Pinocchio and MuJoCo")
+    v.add_argument("folder", help="a folder written by `ifpc derive`, or a bundled robot's name")
+    v.add_argument("--states", type=int, default=200, help="random states (default 200)")
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--tol", type=float, default=1e-10, help="max relative error of a double folder (default 1e-10); float folders use the per-term budget of docs/float.md")
+    v.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo comparison")
+    v.set_defaults(func=cmd_verify)
+
+    from .runtime.motion import SCENARIOS
+
+    c = sub.add_parser("check-motion", help="check that a reference motion satisfies the contact conditions (eq. 7-10)",
+                              description="Sample a scenario's reference and report the worst ZMP, f_z and friction "
+                                          "margins. Exit 0 feasible, 1 infeasible, 2 bad input.")
+    c.add_argument("scenario", help=f"scenario name ({', '.join(SCENARIOS)})")
+    c.add_argument("--mu", type=float, default=1.0, help="friction coefficient (default 1.0)")
+    c.add_argument("--scale", type=float, default=1.0, help="factor on the CoM oscillation amplitudes (default 1.0)")
+    c.add_argument("--centred", action="store_true",
+                   help="centre the CoM ellipse on the initial CoM (default: its top is the initial CoM)")
+    c.add_argument("--dt", type=float, default=None, help="sampling period, s (default: the scenario's, 0.005)")
+    c.add_argument("--folder", default=None, help="generated folder or bundled robot name (default: the scenario's committed one)")
+    c.add_argument("--kinematics", action="store_true",
+                   help="also follow the hand references by inverse kinematics: joint limits and singularities")
+    c.add_argument("--csv", type=Path, default=None, help="write the margins over time to this CSV file")
+    c.set_defaults(func=cmd_check_motion)
+
+    s = sub.add_parser(
+        "sim", help="run a scenario closed loop in MuJoCo and write log, metrics, figures and report",
+        description="Simulate a scenario with the IFPC controller in angle mode (5 ms ticks, stiff joint servos) "
+                    "and write log.csv, metrics.json, PNG figures (paper Figs. 5-10) and report.md to --out. "
+                    "Exit 0 checks passed, 1 a check failed, 2 bad input.")
+    s.add_argument("scenario", help=f"scenario name ({', '.join(SCENARIOS)})")
+    s.add_argument("--out", type=Path, required=True, help="output folder")
+    s.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the whole scenario, 18 s)")
+    s.add_argument("--video", action="store_true", help="also write video.mp4 (offscreen rendering, needs imageio-ffmpeg)")
+    s.add_argument("--mu", type=float, default=1.0, help="friction coefficient of floor and soles (default 1.0)")
+    s.add_argument("--scale", type=float, default=1.0, help="factor on the CoM oscillation amplitudes (default 1.0)")
+    s.add_argument("--settle", type=float, default=None,
+                   help="seconds standing with the servos holding the posture before the controller starts "
+                        "(default: the scenario's, 0.5 s paper, 2 s talos-one-foot)")
+    s.add_argument("--folder", default=None, help="generated folder or bundled robot name (default: the scenario's committed one)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    s.set_defaults(func=cmd_sim)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, ManifestError) as exc:
+        print(f"ifpc: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ifpc: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
