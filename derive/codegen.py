@@ -13,14 +13,14 @@ import os
 import shutil
 import tempfile
 from dataclasses import dataclass
-from importlib import metadata, resources
+from importlib import metadata
 from pathlib import Path
 
 import casadi as ca
-import jinja2
 
 from .. import manifest
 from ..conventions import G0
+from ..templates import jinja_env
 from .config import RobotConfig
 from .emit import DOUBLE, Real, Target, emit, sx_function
 from .model import Tree
@@ -33,19 +33,6 @@ TOOLS = ("casadi", "sympy", "jinja2", "pin")
 
 def tool_versions() -> dict[str, str]:
     return {name: metadata.version(name) for name in TOOLS}
-
-
-def jinja_env() -> jinja2.Environment:
-    """The Jinja2 environment of every template: strict, whitespace-controlled, trailing newline kept."""
-    root = resources.files("ifpc.templates")
-    return jinja2.Environment(
-        loader=jinja2.FileSystemLoader([str(root / "c"), str(root / "md")]),
-        undefined=jinja2.StrictUndefined,
-        trim_blocks=True,
-        lstrip_blocks=True,
-        keep_trailing_newline=True,
-        autoescape=False,
-    )
 
 
 @dataclass(frozen=True)

@@ -54,7 +54,6 @@ class Body:
     decls: list[str]
     lines: list[str]
     n_ops: int
-    n_locals: int
 
 
 def sx_function(name: str, inputs: list[ca.SX], outputs: list[ca.SX]) -> ca.Function:
@@ -126,4 +125,4 @@ def emit(f: ca.Function, inputs: list[str], targets: list[Target], real: Real = 
                     lines.append(f"{lvalue} = {real.literal(0.0)};")
     names = [w(k) for k in range(n_w)]
     decls = [f"{real.ctype} " + ", ".join(names[i:i + 12]) + ";" for i in range(0, n_w, 12)]
-    return Body(decls, lines, n_ops, n_w)
+    return Body(decls, lines, n_ops)

@@ -1,4 +1,9 @@
-"""The SymPy backend (Euler-Lagrange, issue 3) against the CasADi backend, Pinocchio and the paper's identities."""
+"""The SymPy backend (Euler-Lagrange, issue 3) against the CasADi backend, Pinocchio and the paper's identities.
+
+Sections follow the backend's modules: the terms (`terms`, against CasADi and `ifpc verify`),
+the Euler-Lagrange blocks (`lagrange`, eqs. 12-15), the document (`latex`), the bounds
+(`terms`, `kinematics`) and the C printer (`printer`).
+"""
 
 from __future__ import annotations
 
@@ -10,16 +15,17 @@ import pytest
 import sympy as sp
 from bundled import REPO, ROBOTS
 
-from ifpc.derive import sympy_backend as sb
-from ifpc.derive.cli import main
+from ifpc.cli import main
+from ifpc.conventions import G0
+from ifpc.derive import sympy_backend
 from ifpc.derive.codegen import write_folder
 from ifpc.derive.config import ConfigError, load_config
 from ifpc.derive.emit import DOUBLE, FLOAT, Target
 from ifpc.derive.model import build_tree
 from ifpc.derive.pipeline import derive
-from ifpc.derive.specs import G0
-from ifpc.derive.verify import verify_folder
+from ifpc.derive.sympy_backend import kinematics, lagrange, latex, printer, terms, trig
 from ifpc.runtime import load
+from ifpc.verify.checks import verify_folder
 
 PLANAR = {
     "hrp2_sagittal": ROBOTS["hrp2_sagittal"],
@@ -38,11 +44,11 @@ def pair(request, tmp_path_factory):
     tmp = tmp_path_factory.mktemp(name)
     out = {"name": name}
     for backend in ("casadi", "sympy"):
-        latex = DOC if (backend == "sympy" and name == "hrp2_sagittal") else None
-        gen, files = derive(PLANAR[name], out=tmp / backend, backend=backend, latex=latex)
-        write_folder(files, gen.dest)
-        out[backend] = gen
-        out[f"{backend}_model"] = load(gen.dest)
+        doc = DOC if (backend == "sympy" and name == "hrp2_sagittal") else None
+        res = derive(PLANAR[name], out=tmp / backend, backend=backend, latex=doc)
+        write_folder(res.files, res.dest)
+        out[backend] = res
+        out[f"{backend}_model"] = load(res.dest)
     return out
 
 
@@ -83,9 +89,9 @@ def test_sympy_folder_passes_verify(pair):
     assert "PASS" in buf.getvalue()
 
 
-def _lagrangian(pair) -> sb.Lagrangian:
+def _lagrangian(pair) -> lagrange.Lagrangian:
     lag = pair["sympy"].derived.source
-    assert isinstance(lag, sb.Lagrangian)
+    assert isinstance(lag, lagrange.Lagrangian)
     return lag
 
 
@@ -96,8 +102,8 @@ def test_g2_is_minus_gravity_wrench(pair):
     in the rows (x, z, pitch), with (r x e_z)_y = -x: (0, m_T g0, -m_T g0 x_G).
     """
     lag = _lagrangian(pair)
-    r_G = sb.com_exact(lag)
-    mg = lag.mass * sb.exact(G0)
+    r_G = lagrange.com_exact(lag)
+    mg = lag.mass * kinematics.exact(G0)
     e_z = sp.Matrix([0, 0, 1])
     wrench = sp.Matrix.vstack(mg * e_z, r_G.cross(mg * e_z))  # -Q^g, 6 rows (x y z rx ry rz)
     expected = wrench[[0, 2, 4], :]
@@ -108,9 +114,9 @@ def test_g2_is_minus_gravity_wrench(pair):
 def test_momentum_is_d21_dtheta_and_the_bodies_momentum(pair):
     """h_S = D21 dtheta equals (sum m v_c ; sum (r_c x m v_c)_y + I_yy w) from the bodies, exactly."""
     lag = _lagrangian(pair)
-    direct = sb.momentum_direct(lag)
+    direct = lagrange.momentum_direct(lag)
     via_d21 = lag.blocks["D21"] * lag.dtheta
-    assert (direct - via_d21).applyfunc(sb.trig_reduce) == sp.zeros(3, 1)
+    assert (direct - via_d21).applyfunc(trig.trig_reduce) == sp.zeros(3, 1)
 
 
 def test_extended_model_structure(pair):
@@ -118,9 +124,9 @@ def test_extended_model_structure(pair):
     lag = _lagrangian(pair)
     n = lag.n
     assert (lag.D - lag.D.T).expand() == sp.zeros(n + 3, n + 3)
-    r_G = sb.com_exact(lag)
+    r_G = lagrange.com_exact(lag)
     m = lag.mass
-    D22 = lag.blocks["D22"].applyfunc(sb.trig_reduce)
+    D22 = lag.blocks["D22"].applyfunc(trig.trig_reduce)
     assert D22[0, 0] == m and D22[1, 1] == m and D22[0, 1] == 0
     assert sp.expand(D22[0, 2] - m * r_G[2]) == 0 and sp.expand(D22[1, 2] + m * r_G[0]) == 0
     rates = set(lag.dtheta)
@@ -133,7 +139,7 @@ def test_extended_model_structure(pair):
 def test_latex_doc_is_up_to_date(pair):
     """docs/sagittal_model.md is what `ifpc derive ... --backend sympy --latex docs/sagittal_model.md` writes."""
     if pair["name"] != "hrp2_sagittal":
-        text = sb.latex_markdown(pair["sympy"].derived, pair["sympy"].tree, pair["sympy"].config)
+        text = latex.latex_markdown(pair["sympy"].derived, pair["sympy"].tree, pair["sympy"].config)
         assert "D_{21}" in text and "vC_2" in text and "g_2" in text
         return
     path, text = pair["sympy"].latex
@@ -166,12 +172,12 @@ def four_link():
 
 def test_large_model_is_refused_naming_casadi(four_link):
     config, tree = four_link
-    cost = sb.derivation_cost(tree)
+    cost = terms.derivation_cost(tree)
     assert cost == 1 + 2 ** 4 + 3 ** 4 + 4 ** 4  # l2, l1, base, arm: 1 to 4 joints from the foot
     with pytest.raises(ConfigError, match=rf"4 joints, up to 4 from the support foot.*{cost} > 100\).*CasADi backend"):
-        sb.build_terms_sympy(tree, config, max_cost=100)
+        terms.build_terms_sympy(tree, config, max_cost=100)
     with pytest.raises(ConfigError, match=r"longer than its 0 s budget.*CasADi backend"):
-        sb.build_terms_sympy(tree, config, budget=0.0)
+        terms.build_terms_sympy(tree, config, budget=0.0)
 
 
 def test_out_of_plane_joint_is_refused(four_link):
@@ -181,7 +187,15 @@ def test_out_of_plane_joint_is_refused(four_link):
     bodies[k] = dataclasses.replace(bodies[k], axis=np.array([1.0, 0.0, 0.0]))
     bad = dataclasses.replace(tree, bodies=tuple(bodies))
     with pytest.raises(ConfigError, match=r"joint 'j4': axis .* is not \+-y"):
-        sb.build_terms_sympy(bad, config)
+        terms.build_terms_sympy(bad, config)
+
+
+def test_package_exports_what_the_pipeline_imports():
+    """`ifpc.derive.sympy_backend` exports the three entry points codegen and pipeline import, nothing more."""
+    assert sorted(sympy_backend.__all__) == ["build_terms_sympy", "emit_sympy", "latex_markdown"]
+    assert sympy_backend.build_terms_sympy is terms.build_terms_sympy
+    assert sympy_backend.emit_sympy is printer.emit_sympy
+    assert sympy_backend.latex_markdown is latex.latex_markdown
 
 
 def test_emit_spelling_and_op_count():
@@ -189,11 +203,11 @@ def test_emit_spelling_and_op_count():
     th = sp.Matrix(sp.symbols("theta0:2"))
     dth = sp.Matrix(sp.symbols("dtheta0:2"))
     e = sp.Matrix([[sp.Float(0.5) * (th[0] + th[1]) ** 2 * sp.sin(th[0] - th[1]), 0]])
-    body = sb.emit_sympy([th, dth], ["theta", "dtheta"], [e], [Target("y", 1, 2)], FLOAT)
+    body = printer.emit_sympy([th, dth], ["theta", "dtheta"], [e], [Target("y", 1, 2)], FLOAT)
     text = "\n".join(body.lines)
     assert "sinf(" in text and "0.5f" in text and "pow" not in text and "y[1] = 0.0f;" in text
     assert "(void)dtheta;" in body.lines
     # theta0 + theta1 (1), theta0 - theta1 (1), w * w (1), sin (1), two products (2)
     assert body.n_ops == 6
-    body = sb.emit_sympy([th], ["theta"], [sp.Matrix([[-th[0] + th[1]]])], [Target("y", 1, 1)], DOUBLE)
+    body = printer.emit_sympy([th], ["theta"], [sp.Matrix([[-th[0] + th[1]]])], [Target("y", 1, 1)], DOUBLE)
     assert body.lines == ["y[0] = theta[1] - theta[0];"] and body.n_ops == 1
