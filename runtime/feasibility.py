@@ -13,7 +13,7 @@ For the desired ground wrench Q_RF_ref = (f ; tau) about RF (eq. 2) at every sam
 In double support these are conditions on the total wrench: necessary for some split of it
 between the feet, not a split itself.
 
-    report = check_motion(scenario("paper"), mu=1.0)
+    report = check_motion(scenario("paper"), mu=1.0)      # scenario: ifpc.runtime.planning
     report.feasible, report.worst()
 """
 
@@ -23,47 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .motion import PLANAR_ROWS, Scenario, so3_log, zmp_from_wrench
+from ifpc.conventions import PLANAR_ROWS, convex_hull, polygon_margin, so3_log, zmp_from_wrench
+
+from .references import Scenario
 
 TOL = 1e-9
-
-
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull of 2D points (N, 2) (Andrew's monotone chain)."""
-    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def polygon_margin(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Signed distance of points p (N, 2) to the boundary of a CCW convex polygon (K, 2): + inside."""
-    p = np.atleast_2d(np.asarray(p, dtype=float))
-    a = poly
-    b = np.roll(poly, -1, axis=0)
-    e = b - a                                     # (K, 2)
-    length = np.linalg.norm(e, axis=1)
-    n_in = np.stack([-e[:, 1], e[:, 0]], axis=1) / length[:, None]  # inward normals (CCW)
-    d = p[:, None, :] - a[None, :, :]             # (N, K, 2)
-    signed = np.einsum("nkc,kc->nk", d, n_in)     # distance to each edge line, + inside
-    inside = np.all(signed >= 0.0, axis=1)
-    # distance to each segment, for points outside
-    s = np.clip(np.einsum("nkc,kc->nk", d, e) / length**2, 0.0, 1.0)
-    seg = np.linalg.norm(d - s[:, :, None] * e[None, :, :], axis=2).min(axis=1)
-    return np.where(inside, signed.min(axis=1), -seg)
 
 
 def support_polygon(sc: Scenario, phase: str) -> np.ndarray:
@@ -73,10 +37,8 @@ def support_polygon(sc: Scenario, phase: str) -> np.ndarray:
         return right
     if phase != "double" or sc.second_sole is None:
         raise ValueError(f"{sc.name}: no support polygon for phase '{phase}'")
-    pose, rect = sc.second_sole
-    c = rect.corners()
-    left = (pose[:2, :2] @ c.T).T + pose[:2, 3]
-    return convex_hull(np.vstack([right, left]))
+    pose, sole = sc.second_sole
+    return convex_hull(np.vstack([right, sole.corners(pose[:3, :3], pose[:3, 3])]))
 
 
 @dataclass(frozen=True)
@@ -161,29 +123,7 @@ def check_motion(sc: Scenario, mu: float = 1.0, dt: float | None = None) -> Repo
     return check_wrenches(sc.name, t, w, phases, polygons, mu=mu, planar=sc.planar)
 
 
-def planar_to_6d(Q3: np.ndarray) -> np.ndarray:
-    """Rows (x, z, pitch) (..., 3) placed in 6D (..., 6), zero elsewhere."""
-    Q3 = np.asarray(Q3, dtype=float)
-    out = np.zeros(Q3.shape[:-1] + (6,))
-    out[..., list(PLANAR_ROWS)] = Q3
-    return out
-
-
 # ----------------------------------------------------------------------------- kinematic reach
-def joint_limits(model) -> tuple[np.ndarray, np.ndarray]:
-    """(theta_min, theta_max) of a generated folder, from its header's <PREFIX>_THETA_MIN/MAX macros."""
-    import re
-
-    text = (model.folder / "include" / f"{model.name}.h").read_text()
-    out = []
-    for which in ("MIN", "MAX"):
-        m = re.search(rf"#define {model.name.upper()}_THETA_{which} \{{([^}}]*)\}}", text)
-        if m is None:
-            raise ValueError(f"{model.folder}: no {model.name.upper()}_THETA_{which} in the header")
-        out.append(np.array([float(x) for x in m.group(1).split(",")]))
-    return out[0], out[1]
-
-
 @dataclass(frozen=True)
 class ReachReport:
     """Inverse kinematics of the B-frame extremity references along the motion.
@@ -232,7 +172,8 @@ def check_reach(sc: Scenario, model, dt: float = 0.01, iterations: int = 6) -> R
     the one any controller must follow; for redundant ones (Talos' arms) it shows that one
     solution within the limits exists. Frame-"S" references (the swing foot) are not checked.
     """
-    lo, hi = joint_limits(model)
+    robot = model.manifest.robot
+    lo, hi = (np.asarray(x, dtype=float) for x in (robot.theta_min, robot.theta_max))
     names = tuple(n for n, p in sc.extremities.items() if p.frame == "B")
     rows = list(PLANAR_ROWS) if model.planar else list(range(6))
     joints = sorted({j for n in names for j in model.extremity_joints[n]})

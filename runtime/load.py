@@ -11,82 +11,19 @@ rounded to float32 on the way in, outputs widened back to float64 numpy arrays.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import json
-import os
-import shutil
-import subprocess
-import tempfile
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-pedantic")
+from ifpc.manifest import Manifest
+
+from .build import BuildError, build_shared, folder_hash
+
+__all__ = ["BuildError", "ExtremityState", "Model", "REALS", "load"]   # BuildError: for ifpc.cli
+
 # C type of a folder's `real` (MANIFEST.json) -> (ctypes type, numpy dtype).
 REALS = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
-
-
-class BuildError(RuntimeError):
-    """The C compiler rejected a generated folder."""
-
-
-def cache_dir() -> Path:
-    """Where compiled libraries live: $IFPC_CACHE_DIR, else $XDG_CACHE_HOME/ifpc, else ~/.cache/ifpc."""
-    env = os.environ.get("IFPC_CACHE_DIR")
-    if env:
-        return Path(env)
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ifpc"
-
-
-def compiler() -> str:
-    return os.environ.get("CC", "cc")
-
-
-def folder_hash(folder: Path, extra: tuple[str, ...] = ()) -> str:
-    """sha256 over the C sources and headers of a folder, the compiler and the flags."""
-    h = hashlib.sha256()
-    for path in sorted(folder.rglob("*")):
-        if path.suffix in (".c", ".h") and path.is_file():
-            h.update(path.relative_to(folder).as_posix().encode())
-            h.update(path.read_bytes())
-    h.update(" ".join((compiler(),) + CFLAGS + extra).encode())
-    return h.hexdigest()[:24]
-
-
-def _run(cmd: list[str], what: str) -> None:
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        first = (res.stderr.strip().splitlines() or ["(no output)"])[0]
-        raise BuildError(f"{compiler()} failed on {what}: {first}")
-
-
-def build_shared(sources: list[Path], include_dirs: list[Path], name: str, key: str, extra: tuple[str, ...] = ()) -> Path:
-    """Compile sources (in parallel) and link a shared library in the cache, once per key; returns its path."""
-    out_dir = cache_dir() / f"{name}-{key}"
-    lib = out_dir / f"lib{name}.so"
-    if lib.is_file():
-        return lib
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=out_dir.parent))
-    try:
-        incs = [f"-I{d}" for d in include_dirs]
-        objs = [tmp / f"{i:03d}_{src.stem}.o" for i, src in enumerate(sources)]
-        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            list(pool.map(lambda so: _run([compiler(), *CFLAGS, *extra, *incs, "-c", str(so[0]), "-o", str(so[1])], so[0].name),
-                          zip(sources, objs)))
-        _run([compiler(), "-shared", *map(str, objs), "-o", str(tmp / lib.name), "-lm"], name)
-        for o in objs:
-            o.unlink()
-        try:
-            tmp.rename(out_dir)
-        except OSError:  # another process won the race
-            shutil.rmtree(tmp, ignore_errors=True)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return lib
 
 
 @dataclass(frozen=True)
@@ -108,42 +45,38 @@ class Model:
 
     def __init__(self, folder: Path):
         self.folder = Path(folder).resolve()
-        manifest_path = self.folder / "MANIFEST.json"
-        if not manifest_path.is_file():
+        if not (self.folder / "MANIFEST.json").is_file():
             raise FileNotFoundError(f"{self.folder}: no MANIFEST.json (not a folder written by `ifpc derive`)")
-        self.manifest = json.loads(manifest_path.read_text())
-        robot = self.manifest["robot"]
-        self.real: str = self.manifest.get("real", "double")
-        if self.real not in REALS:
-            raise ValueError(f"{self.folder}: unknown real type {self.real!r} in MANIFEST.json (expected double or float)")
+        #: the folder's typed MANIFEST.json (ifpc.manifest.Manifest)
+        self.manifest: Manifest = Manifest.load(self.folder)
+        robot = self.manifest.robot
+        self.real: str = self.manifest.real
         self._ctype, self._dtype = REALS[self.real]
-        self.name: str = robot["name"]
-        self.nj: int = robot["nj"]
-        self.nt: int = robot["nt"]
-        self.mass: float = robot["mass"]
-        self.planar: bool = robot["planar"]
-        self.joint_names: list[str] = list(robot["joint_names"])
-        self.extremity_joints: dict[str, list[int]] = {e["name"]: list(e["joints"]) for e in robot["extremities"]}
+        self.name: str = robot.name
+        self.nj: int = robot.nj
+        self.nt: int = robot.nt
+        self.mass: float = robot.mass
+        self.planar: bool = robot.planar
+        self.joint_names: list[str] = list(robot.joint_names)
+        self.extremity_joints: dict[str, list[int]] = {e.name: list(e.joints) for e in robot.extremities}
         self.extremity_names = list(self.extremity_joints)
         sources = sorted((self.folder / "src").glob("*.c"))
         self.library_path = build_shared(sources, [self.folder / "include"], self.name, folder_hash(self.folder))
         self.lib = ctypes.CDLL(str(self.library_path))
-        self._functions = {f["name"]: f for f in self.manifest["functions"]}
-        terms = self._functions["terms"]
-        self._fields = terms["fields"]
+        self._fields = self.manifest.terms_fields
 
         class Terms(ctypes.Structure):
-            _fields_ = [(f["name"], self._ctype * (f["rows"] * f["cols"])) for f in self._fields]
+            _fields_ = [(f.name, self._ctype * f.size) for f in self._fields]
 
         self._terms_type = Terms
         dptr = ctypes.POINTER(self._ctype)
-        for f in self.manifest["functions"]:
-            fn = getattr(self.lib, f"{self.name}_{f['name']}")
+        for f in self.manifest.functions:
+            fn = getattr(self.lib, f"{self.name}_{f.name}")
             fn.restype = ctypes.c_int
-            if f["name"] == "terms":
-                fn.argtypes = [dptr, dptr, ctypes.POINTER(Terms)]
-            else:
-                fn.argtypes = [dptr] * (len(f["inputs"]) + len(f["outputs"]))
+            fn.argtypes = [dptr] * (len(f.inputs) + len(f.outputs))
+        fn = getattr(self.lib, f"{self.name}_terms")
+        fn.restype = ctypes.c_int
+        fn.argtypes = [dptr, dptr, ctypes.POINTER(Terms)]
 
     # -- calls ---------------------------------------------------------------------
     def _vec(self, x, what: str) -> np.ndarray:
@@ -154,18 +87,18 @@ class Model:
 
     def call(self, name: str, *inputs) -> list[np.ndarray]:
         """Call `<prefix>_<name>` and return its outputs as arrays shaped (rows, cols) or (rows,)."""
-        spec = self._functions[name]
-        args = [self._vec(x, n) for x, n in zip(inputs, spec["inputs"])]
-        if len(args) != len(spec["inputs"]):
-            raise TypeError(f"{name} takes {len(spec['inputs'])} inputs ({', '.join(spec['inputs'])})")
-        outs = [np.zeros(o["rows"] * o["cols"], dtype=self._dtype) for o in spec["outputs"]]
+        spec = self.manifest.function(name)
+        if len(inputs) != len(spec.inputs):
+            raise TypeError(f"{name} takes {len(spec.inputs)} inputs ({', '.join(spec.inputs)})")
+        args = [self._vec(x, n) for x, n in zip(inputs, spec.inputs)]
+        outs = [np.zeros(o.size, dtype=self._dtype) for o in spec.outputs]
         ptrs = [a.ctypes.data_as(ctypes.POINTER(self._ctype)) for a in args + outs]
         rc = getattr(self.lib, f"{self.name}_{name}")(*ptrs)
         if rc != 0:
             raise RuntimeError(f"{self.name}_{name} returned {rc}")
         if self._dtype is not np.float64:
             outs = [o.astype(np.float64) for o in outs]
-        return [o.reshape(s["rows"], s["cols"]) if s["cols"] > 1 else o for o, s in zip(outs, spec["outputs"])]
+        return [o.reshape(s.rows, s.cols) if s.cols > 1 else o for o, s in zip(outs, spec.outputs)]
 
     def com(self, theta): return self.call("com", theta)[0]
     def momentum(self, theta, dtheta): return self.call("momentum", theta, dtheta)[0]
@@ -198,8 +131,8 @@ class Model:
             raise RuntimeError(f"{self.name}_terms returned {rc}")
         res = {}
         for f in self._fields:
-            a = np.array(getattr(out, f["name"]), dtype=np.float64)
-            res[f["name"]] = a.reshape(f["rows"], f["cols"]) if f["cols"] > 1 else a
+            a = np.array(getattr(out, f.name), dtype=np.float64)
+            res[f.name] = a.reshape(f.rows, f.cols) if f.cols > 1 else a
         return res
 
 

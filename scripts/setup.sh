@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Set up a development environment from nothing: system compilers, a virtualenv in .venv, ifpc installed editable.
+# Set up a development environment from nothing: system compilers, a virtualenv in .venv, and ifpc
+# installed into it as a user gets it (a regular install of this checkout, bundled robots included).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -36,5 +37,7 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[test]"
+# Dependencies once, then the package itself afresh, so the installed copy is this checkout.
+.venv/bin/python -m pip install -q ".[test]"
+.venv/bin/python -m pip install -q --no-deps --force-reinstall .
 echo "setup: ready (. .venv/bin/activate)"

@@ -16,11 +16,16 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-# joint types as plain ints: numpy's int == pybind enum works, enum == numpy int does not
-_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
-_ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+# MuJoCo joint types as plain ints (numpy's int == pybind enum works, enum == numpy int does not):
+# the one table of them in ifpc.sim (world, mjcheck and mjmodel import it from here)
+FREE_JOINT = int(mujoco.mjtJoint.mjJNT_FREE)
+"""``mjJNT_FREE``: the 7-qpos / 6-dof root joint."""
+ONE_DOF_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+"""``mjJNT_HINGE``, ``mjJNT_SLIDE``: the joint types a theta (or locked) joint may have."""
 
 __all__ = [
+    "FREE_JOINT",
+    "ONE_DOF_JOINTS",
     "quat_wxyz_to_xyzw",
     "quat_xyzw_to_wxyz",
     "quat_to_matrix",
@@ -51,21 +56,16 @@ def quat_xyzw_to_wxyz(q) -> np.ndarray:
 
 
 def quat_to_matrix(q_wxyz) -> np.ndarray:
-    """Rotation matrix of a (not necessarily unit) ``(w, x, y, z)`` quaternion."""
+    """Rotation matrix of a (not necessarily unit) ``(w, x, y, z)`` quaternion (MuJoCo's ``mju_quat2Mat``)."""
     q = np.asarray(q_wxyz, dtype=float)
     if q.shape != (4,):
         raise ValueError(f"quaternion must have shape (4,), got {q.shape}")
     n = np.linalg.norm(q)
     if n == 0.0:
         raise ValueError("zero quaternion")
-    w, x, y, z = q / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, q / n)  # MuJoCo's own conversion (it expects a unit quaternion)
+    return R.reshape(3, 3)
 
 
 def matrix_to_quat(R) -> np.ndarray:
@@ -135,7 +135,7 @@ def qpos_to_pin(model_mj: mujoco.MjModel, qpos, pin_model) -> np.ndarray:
     qpos = np.asarray(qpos, dtype=float)
     if qpos.shape != (model_mj.nq,):
         raise ValueError(f"qpos must have shape ({model_mj.nq},), got {qpos.shape}")
-    free_ids = [j for j in range(model_mj.njnt) if int(model_mj.jnt_type[j]) == _FREE]
+    free_ids = [j for j in range(model_mj.njnt) if int(model_mj.jnt_type[j]) == FREE_JOINT]
     q = np.zeros(pin_model.nq)
     for jid in range(1, pin_model.njoints):
         name = pin_model.names[jid]
@@ -144,7 +144,7 @@ def qpos_to_pin(model_mj: mujoco.MjModel, qpos, pin_model) -> np.ndarray:
         mj_id = mujoco.mj_name2id(model_mj, mujoco.mjtObj.mjOBJ_JOINT, name)
         shortname = jm.shortname()
         if shortname == "JointModelFreeFlyer":
-            if mj_id < 0 or int(model_mj.jnt_type[mj_id]) != _FREE:
+            if mj_id < 0 or int(model_mj.jnt_type[mj_id]) != FREE_JOINT:
                 if len(free_ids) != 1:
                     raise ValueError(
                         f"Pinocchio free flyer {name!r}: no MuJoCo free joint of that name and "
@@ -157,7 +157,7 @@ def qpos_to_pin(model_mj: mujoco.MjModel, qpos, pin_model) -> np.ndarray:
             continue
         if mj_id < 0:
             raise ValueError(f"Pinocchio joint {name!r} has no MuJoCo joint of that name")
-        if int(model_mj.jnt_type[mj_id]) not in _ONE_DOF:
+        if int(model_mj.jnt_type[mj_id]) not in ONE_DOF_JOINTS:
             raise ValueError(f"joint {name!r}: MuJoCo type {int(model_mj.jnt_type[mj_id])} not mapped to {shortname}")
         value = qpos[model_mj.jnt_qposadr[mj_id]]
         if nq == 1:
@@ -179,14 +179,14 @@ def qvel_to_pin(model_mj: mujoco.MjModel, qpos, qvel, pin_model) -> np.ndarray:
     qvel = np.asarray(qvel, dtype=float)
     if qpos.shape != (model_mj.nq,) or qvel.shape != (model_mj.nv,):
         raise ValueError(f"qpos/qvel must have shapes ({model_mj.nq},), ({model_mj.nv},)")
-    free_ids = [j for j in range(model_mj.njnt) if int(model_mj.jnt_type[j]) == _FREE]
+    free_ids = [j for j in range(model_mj.njnt) if int(model_mj.jnt_type[j]) == FREE_JOINT]
     v = np.zeros(pin_model.nv)
     for jid in range(1, pin_model.njoints):
         name = pin_model.names[jid]
         jm = pin_model.joints[jid]
         mj_id = mujoco.mj_name2id(model_mj, mujoco.mjtObj.mjOBJ_JOINT, name)
         if jm.shortname() == "JointModelFreeFlyer":
-            if mj_id < 0 or int(model_mj.jnt_type[mj_id]) != _FREE:
+            if mj_id < 0 or int(model_mj.jnt_type[mj_id]) != FREE_JOINT:
                 if len(free_ids) != 1:
                     raise ValueError(f"Pinocchio free flyer {name!r}: no unique MuJoCo free joint")
                 mj_id = free_ids[0]
@@ -195,7 +195,7 @@ def qvel_to_pin(model_mj: mujoco.MjModel, qpos, qvel, pin_model) -> np.ndarray:
             continue
         if mj_id < 0:
             raise ValueError(f"Pinocchio joint {name!r} has no MuJoCo joint of that name")
-        if jm.nv != 1 or int(model_mj.jnt_type[mj_id]) not in _ONE_DOF:
+        if jm.nv != 1 or int(model_mj.jnt_type[mj_id]) not in ONE_DOF_JOINTS:
             raise ValueError(f"joint {name!r}: {jm.shortname()} is not mapped")
         v[jm.idx_v] = qvel[model_mj.jnt_dofadr[mj_id]]
     return v

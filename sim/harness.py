@@ -39,6 +39,7 @@ ZMPs, CoM, extremity poses (in B, and in S), foot tilt and slip.
 
 from __future__ import annotations
 
+import csv
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -116,27 +117,14 @@ class Log:
         return self.array(name)
 
     def write_csv(self, path) -> None:
+        """log.csv: a header row of the column names, then one row per tick; numbers as ``%.9g``,
+        booleans and integers as integers, strings (status, phase) as they are, NaN as ``nan``."""
         names = list(self.columns)
         cols = [self.columns[n] for n in names]
-        with open(path, "w") as f:
-            f.write(",".join(names) + "\n")
-            for i in range(self.n):
-                f.write(",".join(_fmt(c[i]) for c in cols) + "\n")
-
-    @classmethod
-    def read_csv(cls, path) -> "Log":
-        log = cls()
-        with open(path) as f:
-            names = f.readline().strip().split(",")
-            log.columns = {n: [] for n in names}
-            for line in f:
-                for n, v in zip(names, line.rstrip("\n").split(",")):
-                    try:
-                        log.columns[n].append(float(v))
-                    except ValueError:
-                        log.columns[n].append(v)
-                log.n += 1
-        return log
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(names)
+            w.writerows([_fmt(c[i]) for c in cols] for i in range(self.n))
 
 
 def _fmt(v) -> str:

@@ -22,14 +22,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ifpc.runtime.feasibility import convex_hull  # noqa: F401  (re-exported: the one hull)
+from ifpc.conventions import G0, PLANAR_ROWS, zmp_from_wrench
 from ifpc.sim.convert import spatial_rotlin_to_linang
 
 __all__ = ["contact_wrench", "contact_wrenches", "ft_wrench", "foot_ft_wrench", "zmp", "planar", "State", "state",
-           "foot_pose", "tilt_deg", "polygon_margin", "rect_corners", "convex_hull"]
-
-G0 = 9.81
-_PLANAR_ROWS = (0, 2, 4)  # x, z, pitch of a 6D vector
+           "foot_pose", "tilt_deg"]
 
 
 def cross3(a, b) -> np.ndarray:
@@ -39,7 +36,7 @@ def cross3(a, b) -> np.ndarray:
 
 def planar(v6) -> np.ndarray:
     """(x, z, pitch) rows of a 6D vector (linear first)."""
-    return np.asarray(v6, dtype=float)[..., _PLANAR_ROWS]
+    return np.asarray(v6, dtype=float)[..., PLANAR_ROWS]
 
 
 def _moved(f, t_about_p, p, ref):
@@ -114,12 +111,12 @@ def ft_wrench(world, point=None, feet=None) -> np.ndarray:
 
 
 def zmp(wrench, min_fz: float = 1e-6) -> np.ndarray:
-    """ZMP (x, y) relative to the wrench's reference point: x = -ty/fz, y = tx/fz (NaN without contact)."""
+    """ZMP (x, y) relative to the wrench's reference point: x = -ty/fz, y = tx/fz (eq. 6; NaN without
+    contact, f_z <= min_fz)."""
     w = np.asarray(wrench, dtype=float)
-    fz = w[2]
-    if fz <= min_fz:
+    if w[2] <= min_fz:
         return np.array([np.nan, np.nan])
-    return np.array([-w[4] / fz, w[3] / fz])
+    return zmp_from_wrench(w)
 
 
 def foot_pose(world, foot) -> tuple[np.ndarray, np.ndarray]:
@@ -165,29 +162,3 @@ def state(world) -> State:
     ang = cross3(com, lin) + d.subtree_angmom[r]
     return State(theta, dtheta, T, spatial_rotlin_to_linang(v), com, vcom, np.concatenate([lin, ang]))
 
-
-# --------------------------------------------------------------------------- support polygon
-
-
-def rect_corners(rect, R=None, p=None) -> np.ndarray:
-    """(4, 2) corners (x, y) of a sole rectangle (x_front, x_back, y_left, y_right), optionally posed by (R, p)."""
-    x_front, x_back, y_left, y_right = rect
-    local = np.array([[x_front, y_left, 0], [x_back, y_left, 0], [x_back, y_right, 0], [x_front, y_right, 0]], float)
-    if R is not None:
-        local = local @ np.asarray(R).T + np.asarray(p)
-    return local[:, :2]
-
-
-def polygon_margin(point, hull) -> float:
-    """Signed distance from a 2D point to the edges of a CCW convex polygon: > 0 inside, < 0 outside."""
-    x = np.asarray(point, dtype=float)
-    if not np.all(np.isfinite(x)):
-        return float("nan")
-    hull = np.asarray(hull, dtype=float)
-    dists = []
-    for i in range(len(hull)):
-        a, b = hull[i], hull[(i + 1) % len(hull)]
-        e = b - a
-        n = np.array([-e[1], e[0]]) / np.linalg.norm(e)  # inward normal of a CCW polygon
-        dists.append(float(n @ (x - a)))
-    return min(dists)

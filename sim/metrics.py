@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ifpc.sim.measure import polygon_margin
+from ifpc.conventions import polygon_margin
 
 __all__ = ["tracking", "compute_metrics", "TRACKED", "convergence_time"]
 
@@ -72,7 +72,7 @@ def compute_metrics(log, *, windows, polygons=None, planar: bool, extremities=()
         tr[n]["unit"] = TRACKED.get(n, "m")
     out["tracking"] = tr
 
-    # ZMP distance from RF and margin to the support polygon edges
+    # ZMP distance from RF and margin to the support polygon (signed distance: + inside, - outside)
     zx = log["zmp_x"]
     zy = log["zmp_y"] if "zmp_y" in log else np.zeros_like(zx)
     r = np.hypot(zx, zy)
@@ -86,16 +86,17 @@ def compute_metrics(log, *, windows, polygons=None, planar: bool, extremities=()
         out["zmp_peak_ft"] = _peak(t, np.hypot(log["zmp_x_ft"], fy))
     if polygons:
         phases = log.columns.get("phase", ["single"] * t.size)
+        phase_of = np.array([p if isinstance(p, str) else "single" for p in phases], dtype=object)
         margins = np.full(t.size, np.nan)
-        for i in range(t.size):
-            poly = polygons.get(phases[i] if isinstance(phases[i], str) else "single")
-            if poly is None or not np.isfinite(zx[i]):
+        for ph, poly in polygons.items():
+            sel = (phase_of == ph) & np.isfinite(zx)
+            if not sel.any():
                 continue
-            if planar:
-                lo, hi = poly[:, 0].min(), poly[:, 0].max()
-                margins[i] = min(zx[i] - lo, hi - zx[i])
-            else:
-                margins[i] = polygon_margin((zx[i], zy[i]), poly)
+            poly = np.asarray(poly, dtype=float)
+            if planar:  # the sagittal ZMP against the polygon's x extent
+                margins[sel] = np.minimum(zx[sel] - poly[:, 0].min(), poly[:, 0].max() - zx[sel])
+            else:       # the signed Euclidean distance to the polygon (negative outside)
+                margins[sel] = polygon_margin(poly, np.column_stack([zx[sel], zy[sel]]))
         j = int(np.nanargmin(margins)) if np.any(np.isfinite(margins)) else None
         out["zmp_margin_min"] = None if j is None else {"value": _clean(margins[j]), "t": _clean(t[j])}
         for ph in sorted(set(p for p in phases if isinstance(p, str))):

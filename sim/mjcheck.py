@@ -13,15 +13,10 @@ from collections.abc import Mapping, Sequence
 import mujoco
 import numpy as np
 
-from ifpc.sim.convert import matrix_to_quat
+from ifpc.sim.convert import FREE_JOINT, ONE_DOF_JOINTS, matrix_to_quat
 from ifpc.sim.mjmodel import frame_pose, load_spec
 
-# joint types as plain ints: numpy's int == pybind enum works, enum == numpy int does not
-_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
-_ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-
 __all__ = ["mujoco_terms", "mujoco_momentum", "build_model"]
-
 
 
 def build_model(model_path: str | os.PathLike) -> mujoco.MjModel:
@@ -65,7 +60,7 @@ def _held(model_path, joint_names, locked, support_frame, support_offset, theta,
     if both:
         raise ValueError(f"joints both in joint_names and locked: {sorted(both)}")
 
-    free = [j for j in range(model.njnt) if int(model.jnt_type[j]) == _FREE]
+    free = [j for j in range(model.njnt) if int(model.jnt_type[j]) == FREE_JOINT]
     if len(free) != 1:
         raise ValueError(f"expected exactly one free joint, found {len(free)}")
     free_id = free[0]
@@ -76,7 +71,7 @@ def _held(model_path, joint_names, locked, support_frame, support_offset, theta,
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
         if jid < 0:
             raise ValueError(f"no joint named {name!r} in the MuJoCo model")
-        if int(model.jnt_type[jid]) not in _ONE_DOF:
+        if int(model.jnt_type[jid]) not in ONE_DOF_JOINTS:
             raise ValueError(f"joint {name!r} is not a hinge or slide joint")
         return jid
 

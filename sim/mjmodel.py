@@ -29,6 +29,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ifpc.sim.convert import FREE_JOINT
+
 __all__ = ["load_spec", "frame_pose", "clean_urdf", "ROOT_KINDS", "PLANAR_ROOT_JOINTS"]
 
 ROOT_KINDS = ("free", "planar", "fixed")
@@ -167,7 +169,7 @@ def _axis_is(joint, axis) -> bool:
 def _root_joints(body: mujoco.MjsBody) -> list:
     """The top body's root joints: a free joint, or the planar slide-x/slide-z/hinge-y triple."""
     joints = list(body.joints)
-    free = [j for j in joints if int(j.type) == int(mujoco.mjtJoint.mjJNT_FREE)]
+    free = [j for j in joints if int(j.type) == FREE_JOINT]
     if free:
         return free
     planar = []

@@ -49,7 +49,7 @@ def plot_all(log, out: Path, *, hands=(), sole=None, polygons=None, marks=(), pl
     """Write the PNG figures into ``out``; returns their file names.
 
     ``hands``: extremity names with ``<name>_z``/``_z_ref``/``_vz``/``_vz_ref`` columns;
-    ``sole``: (x_front, x_back, y_left, y_right) of the support sole (ZMP plot edges);
+    ``sole``: the support sole (an :class:`ifpc.conventions.Sole`: the ZMP plot's edges);
     ``polygons``: {phase: (K, 2)} for the ZMP path plot; ``marks``: [(t, label)] vertical lines;
     ``swing``: name of a swing-foot extremity with ``<name>_z`` columns.
     """
@@ -111,7 +111,7 @@ def plot_all(log, out: Path, *, hands=(), sole=None, polygons=None, marks=(), pl
         if f"{name}_ft" in log:
             ax.plot(t, 100 * log[f"{name}_ft"], **_FT)
         if sole is not None:
-            lo, hi = (sole[1], sole[0]) if ax_name == "x" else (sole[3], sole[2])
+            lo, hi = (sole.x_back, sole.x_front) if ax_name == "x" else (sole.y_right, sole.y_left)
             for v, lab in ((hi, "front" if ax_name == "x" else "left"), (lo, "back" if ax_name == "x" else "right")):
                 ax.axhline(100 * v, color="tab:green", ls=":", lw=1.2)
                 ax.text(t[0], 100 * v, f" sole {lab}", fontsize=7, color="tab:green", va="bottom")

@@ -24,14 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ifpc.runtime.motion import controller_reference
+from ifpc.manifest import Manifest
+from ifpc.runtime.references import controller_reference
 from ifpc.sim.harness import Command, Harness, Log
 from ifpc.sim.world import FrameError, ServoParams, WorldOptions, build_world
 
 __all__ = ["SIM_SCENARIOS", "SimSpec", "ScenarioError", "InfeasibleReference", "RunResult", "run_scenario",
            "prepare"]
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 class ScenarioError(ValueError):
@@ -91,15 +90,20 @@ class RunResult:
 # ----------------------------------------------------------------------------- setup
 
 
+def _manifest(model) -> Manifest:
+    """The typed manifest of a loaded generated folder."""
+    m = model.manifest
+    return m if isinstance(m, Manifest) else Manifest.load(model.folder)
+
+
 def _config_of(model):
-    """The RobotConfig a generated folder was derived from (its MANIFEST's config path)."""
+    """The RobotConfig a generated folder was derived from (its manifest's config path)."""
     from ifpc.derive.config import load_config
 
-    rel = model.manifest["config"]["file"]
-    path = (model.folder / rel).resolve()
-    if not path.is_file():
-        raise ScenarioError(f"{model.folder}: the robot config {rel} it was derived from is missing")
-    return load_config(path)
+    m = _manifest(model)
+    if not m.config_path.is_file():
+        raise ScenarioError(f"{model.folder}: the robot config {m.config_file} it was derived from is missing")
+    return load_config(m.config_path)
 
 
 def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, timestep: float = 0.0005,
@@ -111,7 +115,7 @@ def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, time
     """
     from ifpc.runtime import load
     from ifpc.runtime.feasibility import check_motion
-    from ifpc.runtime.motion import SCENARIOS, generated_folder, scenario
+    from ifpc.runtime.planning import SCENARIOS, generated_folder, scenario
 
     if name not in SIM_SCENARIOS or name not in SCENARIOS:
         valid = ", ".join(n for n in SIM_SCENARIOS if n in SCENARIOS)
@@ -166,7 +170,7 @@ def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, time
 class _ControllerPolicy:
     """Ticks the IFPC controller with the measured state and the motion reference; logs references.
 
-    The motion sample becomes the controller's Reference through ``ifpc.runtime.motion.controller_reference``
+    The motion sample becomes the controller's Reference through ``ifpc.runtime.references.controller_reference``
     with what the robot measures: the swing foot's S-frame reference is moved into B with the measured base
     pose and twist (paper section 3.1: ^B xi = xi - xi_B, the hip pose from the sensors) and the base
     acceleration estimated from the measured twist.
@@ -400,8 +404,7 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
         j = ctrl_policy.joints
         np.savez_compressed(outp / "joints.npz", t=np.array(j["t"]), theta=np.array(j["theta"]),
                             theta_ref=np.array(j["theta_ref"]), joint_names=np.array(model.joint_names))
-        sole = (config.sole.x_front, config.sole.x_back, config.sole.y_left, config.sole.y_right)
-        figures = plot_all(log, outp, hands=("hand",) if len(spec.hands) == 1 else spec.hands, sole=sole,
+        figures = plot_all(log, outp, hands=("hand",) if len(spec.hands) == 1 else spec.hands, sole=config.sole,
                            polygons=polygons, marks=[m for m in spec.marks if m[0] < T], planar=world.planar,
                            swing=spec.swing)
         metrics["checks"] = [{"name": n, "pass": ok, "value": v} for n, ok, v in checks]

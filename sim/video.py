@@ -22,6 +22,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ifpc.conventions import G0
+
 __all__ = ["VideoUnavailable", "check_video", "VideoRecorder", "LEGEND"]
 
 #: what the overlay draws, for reports
@@ -125,7 +127,7 @@ class VideoRecorder:
         self.cam.distance = 2.6 if world.planar else 3.0
         self.opt = mujoco.MjvOption()
         self.opt.flags[mujoco.mjtVisFlag.mjVIS_TRANSPARENT] = 1  # see the CoM and the force through the robot
-        self.weight = float(world.mass) * 9.81
+        self.weight = float(world.mass) * G0
         self.next_t = 0.0
         self.frames = 0
 

@@ -28,21 +28,16 @@ from __future__ import annotations
 
 import fnmatch
 import math
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from ifpc.sim.convert import matrix_to_quat, quat_to_matrix
+from ifpc.conventions import G0, Sole
+from ifpc.sim.convert import FREE_JOINT, ONE_DOF_JOINTS, matrix_to_quat, quat_to_matrix
 from ifpc.sim.mjmodel import load_spec
 
 __all__ = ["ServoParams", "WorldOptions", "Foot", "World", "build_world", "FrameError"]
-
-_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
-_ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-G0 = 9.81
 
 
 class FrameError(ValueError):
@@ -118,7 +113,7 @@ class Foot:
     force_adr: int
     torque_adr: int
     subtree_mass: float    # mass below the sensor (the ft body's subtree)
-    rect: tuple[float, float, float, float]  # x_front, x_back, y_left, y_right in the sole frame
+    sole: Sole             # the sole rectangle in the foot's sole frame
 
 
 @dataclass
@@ -239,9 +234,9 @@ def _jointed_ancestor(body):
     return b if b is not None and b.first_joint() is not None else body
 
 
-def _mirror_rect(rect):
-    x_front, x_back, y_left, y_right = rect
-    return (x_front, x_back, -y_right, -y_left)
+def _mirrored(sole: Sole) -> Sole:
+    """The sole mirrored in y (the other foot's)."""
+    return Sole(sole.x_front, sole.x_back, -sole.y_right, -sole.y_left)
 
 
 def build_world(config, joint_names, *, options: WorldOptions | None = None,
@@ -301,23 +296,20 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     del floor
     spec.worldbody.add_light(pos=[0, -1.5, 3.0], dir=[0, 0.4, -1])
 
-    sole = config.sole
-    support_rect = (sole.x_front, sole.x_back, sole.y_left, sole.y_right)
     h = options.sole_thickness / 2
     foot_specs = []
     for k, frame in enumerate(feet_frames):
         body, pos, R = _resolve_frame(spec, frame)
         if k == 0:
             pos = pos + R @ np.asarray(config.support_offset, dtype=float)
-        rect = support_rect if k == 0 else _mirror_rect(support_rect)
-        x_front, x_back, y_left, y_right = rect
+        sole = config.sole if k == 0 else _mirrored(config.sole)
         short = "support" if k == 0 else f"foot{k}"
         quat = matrix_to_quat(R)
         site = body.add_site(name=f"ifpc_S_{short}", pos=list(pos), quat=list(quat), size=[0.01, 0.01, 0.01])
-        centre = np.array([(x_front + x_back) / 2, (y_left + y_right) / 2, h])
+        centre = np.array([(sole.x_front + sole.x_back) / 2, (sole.y_left + sole.y_right) / 2, h])
         body.add_geom(
             name=f"ifpc_sole_{short}", type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[(x_front - x_back) / 2, (y_left - y_right) / 2, h],
+            size=[(sole.x_front - sole.x_back) / 2, (sole.y_left - sole.y_right) / 2, h],
             pos=list(pos + R @ centre), quat=list(quat),
             contype=1, conaffinity=1, condim=3, friction=[options.mu, 0.005, 0.0001],
             solref=list(options.solref), solimp=list(options.solimp), mass=0.0,
@@ -328,7 +320,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ft.name)
         spec.add_sensor(name=f"ifpc_torque_{short}", type=mujoco.mjtSensor.mjSENS_TORQUE,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ft.name)
-        foot_specs.append((short, frame, body.name, site.name, f"ifpc_sole_{short}", ft.name, ftb.name, rect))
+        foot_specs.append((short, frame, body.name, site.name, f"ifpc_sole_{short}", ft.name, ftb.name, sole))
 
     # joints: theta, locked, unknown
     joints = {j.name: j for j in spec.joints}
@@ -338,7 +330,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
         raise FrameError(f"robot model has no joint {missing[0]!r} (from the generated folder's joint names)")
     locked = dict(config.locked)
     others = [n for n, j in joints.items() if n not in joint_names and n not in locked
-              and n not in root_names and int(j.type) != _FREE]
+              and n not in root_names and int(j.type) != FREE_JOINT]
     if others:
         raise FrameError(f"joint {others[0]!r} is neither a theta joint of the generated model nor locked in the config")
 
@@ -379,7 +371,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
 
     theta_ids = [jid(n) for n in joint_names]
     for n, j in zip(joint_names, theta_ids):
-        if int(model.jnt_type[j]) not in _ONE_DOF:
+        if int(model.jnt_type[j]) not in ONE_DOF_JOINTS:
             raise FrameError(f"joint {n!r} is not a hinge or slide joint")
     theta_qadr = np.array([model.jnt_qposadr[j] for j in theta_ids], dtype=int)
     theta_dadr = np.array([model.jnt_dofadr[j] for j in theta_ids], dtype=int)
@@ -390,7 +382,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     kv = np.array([-model.actuator_biasprm[a, 2] for a in theta_act])
 
     feet = []
-    for short, frame, bname, sname, gname, ftname, ftbname, rect in foot_specs:
+    for short, frame, bname, sname, gname, ftname, ftbname, sole in foot_specs:
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, bname)
         ftbid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ftbname)
         fs = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"ifpc_force_{short}")
@@ -401,7 +393,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
             sole_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, gname),
             ft_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, ftname),
             ft_body=ftbid, force_adr=int(model.sensor_adr[fs]), torque_adr=int(model.sensor_adr[ts]),
-            subtree_mass=float(model.body_subtreemass[ftbid]), rect=rect))
+            subtree_mass=float(model.body_subtreemass[ftbid]), sole=sole))
 
     base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, config.base_frame)
     if base < 0:
@@ -434,15 +426,3 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     world.kv = np.array([-model.actuator_biasprm[a, 2] for a in theta_act])
     return world
 
-
-def load_world(robot_dir: str | os.PathLike, generated: str | os.PathLike, *,
-               options: WorldOptions | None = None):
-    """(World, RobotConfig, runtime Model) of ``robots/<name>`` and its generated folder."""
-    from ifpc.derive.config import load_config
-    from ifpc.runtime import load
-
-    robot_dir = Path(robot_dir)
-    cfg_path = robot_dir / "robot.toml" if robot_dir.is_dir() else robot_dir
-    config = load_config(cfg_path)
-    gen = load(generated)
-    return build_world(config, gen.joint_names, options=options), config, gen

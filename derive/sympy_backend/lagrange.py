@@ -22,7 +22,7 @@ from ifpc.conventions import G0
 from ..config import ConfigError
 from ..model import Tree
 from .kinematics import PlanarBody, exact, planar_bodies
-from .trig import trig_reduce, trig_square
+from .trig import trig_square
 
 
 def too_large(where: str, why: str) -> ConfigError:
@@ -149,17 +149,3 @@ def lagrangian(tree: Tree, *, where: str = "model", g0: float = G0, clock: Clock
 def com_exact(lag: Lagrangian) -> sp.Matrix:
     """r_G = sum m c / m_T in S (x, y, z), exact."""
     return sp.Matrix([sp.expand(sp.Add(*[b.mass * b.com[k] for b in lag.bodies]) / lag.mass) for k in range(3)])
-
-
-def momentum_direct(lag: Lagrangian) -> sp.Matrix:
-    """h_S from the bodies: (sum m v_c (x, z) ; sum (r_c x m v_c)_y + I_yy w), exact, at xi = 0."""
-    def rate(f):
-        return sp.Add(*[sp.diff(f, a) * da for a, da in zip(lag.theta, lag.dtheta)])
-
-    px = pz = L = sp.S.Zero
-    for b in lag.bodies:
-        vx, vz, w = rate(b.com[0]), rate(b.com[2]), rate(b.alpha)
-        px += b.mass * vx
-        pz += b.mass * vz
-        L += b.mass * (b.com[2] * vx - b.com[0] * vz) + b.iyy * w   # (r x v)_y = r_z v_x - r_x v_z
-    return sp.Matrix([trig_reduce(px), trig_reduce(pz), trig_reduce(L)])

@@ -7,7 +7,7 @@ import shutil
 import pytest
 from bundled import ROBOTS
 
-from ifpc.derive.cli import main
+from ifpc.cli import main
 from ifpc.derive.codegen import diff_folder
 from ifpc.derive.pipeline import derive
 

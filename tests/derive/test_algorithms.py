@@ -14,7 +14,8 @@ from bundled import ROBOTS
 
 from ifpc.derive.config import load_config
 from ifpc.derive.model import build_tree
-from ifpc.derive.specs import G0, build_terms
+from ifpc.conventions import G0
+from ifpc.derive.specs import build_terms
 
 
 def outputs(derived) -> dict[str, ca.SX]:

@@ -10,7 +10,8 @@ import pytest
 
 from ifpc.derive.config import load_config
 from ifpc.derive.model import build_tree
-from ifpc.derive.specs import G0, build_terms
+from ifpc.conventions import G0
+from ifpc.derive.specs import build_terms
 
 M, L, IYY = 3.0, 0.7, 0.05
 

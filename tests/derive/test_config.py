@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ifpc.derive.cli import main
+from ifpc.cli import main
 from ifpc.derive.config import ConfigError, load_config
 from ifpc.derive.model import build_tree
 

@@ -1,28 +1,32 @@
-"""Feasibility of reference motions (ifpc.runtime.feasibility, eq. 7-10) and `ifpc check-motion`."""
+"""Feasibility of reference motions (ifpc.runtime.feasibility, eq. 6-10), kinematic reach and `ifpc check-motion`."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ifpc.derive.cli import main
-from ifpc.runtime.feasibility import (
-    check_motion, check_wrenches, convex_hull, planar_to_6d, polygon_margin, support_polygon,
-)
-from ifpc.runtime.motion import SCENARIOS, Constant, Ellipse, Rect, Scenario, scenario
+from ifpc.cli import main
+from ifpc.conventions import PLANAR_ROWS, Sole, convex_hull, polygon_margin
+from ifpc.runtime.curves import Constant, Ellipse
+from ifpc.runtime.feasibility import check_motion, check_reach, check_wrenches, support_polygon
+from ifpc.runtime.planning import SCENARIOS, scenario
+from ifpc.runtime.references import Scenario
 
 G = 9.81
-SOLE = Rect(x_front=0.135, x_back=-0.105, y_left=0.0685, y_right=-0.0685)
+SOLE = Sole(x_front=0.135, x_back=-0.105, y_left=0.0685, y_right=-0.0685)
 
 
-@pytest.fixture(scope="module")
-def scenarios(compiled):
-    return {n: scenario(n, compiled(SCENARIOS[n][1])) for n in SCENARIOS}
+def planar_to_6d(Q3: np.ndarray) -> np.ndarray:
+    """Rows (x, z, pitch) (..., 3) placed in 6D (..., 6), zero elsewhere."""
+    Q3 = np.asarray(Q3, dtype=float)
+    out = np.zeros(Q3.shape[:-1] + (6,))
+    out[..., list(PLANAR_ROWS)] = Q3
+    return out
 
 
 def _custom(com, *, planar=False, mass=50.0, phases=((0.0, "single"),)):
-    return Scenario(name="custom", robot="none", duration=4.0, dt=0.005, mass=mass, nt=3 if planar else 6,
-                    planar=planar, com=com, extremities={}, phases=phases, sole=SOLE)
+    return Scenario(name="custom", robot="none", duration=4.0, dt=0.005, mass=mass, planar=planar,
+                    com=com, extremities={}, phases=phases, sole=SOLE)
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -158,10 +162,10 @@ def test_cli_bad_input(capsys, argv, msg):
 HIP_KNEE_ANKLE = [-0.453786, 0.872665, -0.418879]
 
 
-def test_joint_limits_from_the_header(compiled):
-    from ifpc.runtime.feasibility import joint_limits
-
-    lo, hi = joint_limits(compiled("hrp2_sagittal"))
+def test_joint_limits_from_the_manifest(compiled):
+    """check_reach and plan_posture read the joint limits from the folder's typed manifest."""
+    robot = compiled("hrp2_sagittal").manifest.robot
+    lo, hi = robot.theta_min, robot.theta_max
     np.testing.assert_allclose(lo, [-2.2, 0.0, -1.3, -0.5, -3.1, -2.4])
     np.testing.assert_allclose(hi, [1.0, 2.6, 0.8, 1.3, 1.0, 0.1])
 
@@ -171,8 +175,6 @@ def test_hand_circle_reach_depends_on_the_arm_posture(compiled):
     is the path any controller follows. With the upper arm 15 deg forward it lies nearly along the
     chest-shoulder link (near singular) and the 5 cm circle drives the chest past its -0.5 rad
     limit at ~5.2 s; with the upper arm ~46 deg forward the circle stays 0.24 rad inside."""
-    from ifpc.runtime.feasibility import check_reach
-
     m = compiled("hrp2_sagittal")
     near_singular = check_reach(scenario("paper", m, theta0=np.array(HIP_KNEE_ANKLE + [0.0, -0.2618, -0.5236])), m)
     assert not near_singular.feasible
@@ -185,8 +187,6 @@ def test_hand_circle_reach_depends_on_the_arm_posture(compiled):
 
 
 def test_talos_hands_reachable(scenarios, compiled):
-    from ifpc.runtime.feasibility import check_reach
-
     rep = check_reach(scenarios["talos-one-foot"], compiled("talos_rf"), dt=0.05)
     assert rep.extremities == ("right_hand", "left_hand")
     assert rep.feasible and rep.worst()["joint_margin"][0] > 0.1

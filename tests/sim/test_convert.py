@@ -49,6 +49,20 @@ def test_quat_to_matrix_matches_mujoco_and_pinocchio():
     # 90 degrees about z
     Rz = convert.quat_to_matrix([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])
     assert np.allclose(Rz, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)
+    # not necessarily unit: normalised first (mju_quat2Mat expects a unit quaternion)
+    assert np.allclose(convert.quat_to_matrix(3.0 * q), convert.quat_to_matrix(q), atol=1e-15)
+    with pytest.raises(ValueError, match="zero"):
+        convert.quat_to_matrix(np.zeros(4))
+
+
+def test_one_table_of_joint_types():
+    """ifpc.sim.convert holds the MuJoCo joint types; world, mjcheck and mjmodel use that table."""
+    from ifpc.sim import mjcheck, mjmodel, world
+
+    assert convert.FREE_JOINT == int(mujoco.mjtJoint.mjJNT_FREE)
+    assert set(convert.ONE_DOF_JOINTS) == {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
+    assert world.ONE_DOF_JOINTS is mjcheck.ONE_DOF_JOINTS is convert.ONE_DOF_JOINTS
+    assert world.FREE_JOINT is mjcheck.FREE_JOINT is mjmodel.FREE_JOINT is convert.FREE_JOINT
 
 
 def test_spatial_round_trip():

@@ -3,26 +3,26 @@ a joint-space PD posture hold, and MuJoCo's momentum against the generated model
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mujoco
 import numpy as np
 import pytest
 
+from ifpc import bundled
+from ifpc.conventions import G0, Sole
 from ifpc.derive.config import load_config
 from ifpc.runtime import load
 from ifpc.sim import measure
 from ifpc.sim.harness import Harness, Log, posture_hold
+from ifpc.sim.metrics import compute_metrics
 from ifpc.sim.mjcheck import build_model, mujoco_momentum
 from ifpc.sim.world import FrameError, WorldOptions, build_world
 
 pytestmark = pytest.mark.sim
 
-REPO = Path(__file__).resolve().parents[2]
-G0 = 9.81
 ROBOTS = {
-    "hrp2": (REPO / "robots/hrp2_sagittal/robot.toml", REPO / "generated/hrp2_sagittal", ("RF",)),
-    "talos": (REPO / "robots/talos/robot.toml", REPO / "generated/talos_rf", ("right_sole_link", "left_sole_link")),
+    "hrp2": (bundled.config_path("hrp2_sagittal"), bundled.generated_folder("hrp2_sagittal"), ("RF",)),
+    "talos": (bundled.config_path("talos_rf"), bundled.generated_folder("talos_rf"),
+              ("right_sole_link", "left_sole_link")),
 }
 
 
@@ -222,20 +222,43 @@ def test_servo_targets_are_continuous():
             assert np.allclose(a0, dd, atol=1e-9)
 
 
-def test_log_csv_round_trip(tmp_path):
+def test_log_csv_round_trip(tmp_path, read_log):
     log = Log()
-    log.add({"t": 0.0, "a": 1.5, "status": "OK"})
-    log.add({"t": 0.005, "b": 2.0, "status": "DAMPED"})
+    log.add({"t": 0.0, "a": 1.5, "status": "OK", "fell": False})
+    log.add({"t": 0.005, "b": 2.0, "status": "DAMPED", "fell": True, "ncon": np.int64(4)})
+    log.add({"t": 0.01, "a": 1 / 3, "status": "OK", "fell": 0})
     log.write_csv(tmp_path / "log.csv")
-    back = Log.read_csv(tmp_path / "log.csv")
-    assert back.n == 2 and list(back.columns) == ["t", "a", "status", "b"]
-    assert np.isnan(back["a"][1]) and back["b"][1] == 2.0 and back.columns["status"] == ["OK", "DAMPED"]
+    # the format is a contract (examples, firmware tools): header, %.9g numbers, integers, nan, bare strings
+    assert (tmp_path / "log.csv").read_text() == ("t,a,status,fell,b,ncon\n"
+                                                  "0,1.5,OK,0,nan,nan\n"
+                                                  "0.005,nan,DAMPED,1,2,4\n"
+                                                  "0.01,0.333333333,OK,0,nan,nan\n")
+    back = read_log(tmp_path / "log.csv")
+    assert back.n == 3 and list(back.columns) == ["t", "a", "status", "fell", "b", "ncon"]
+    assert np.isnan(back["a"][1]) and back["b"][1] == 2.0 and back.columns["status"] == ["OK", "DAMPED", "OK"]
 
 
-def test_zmp_and_polygon_margin():
+def test_zmp():
     assert np.allclose(measure.zmp([0, 0, 100.0, 2.0, -3.0, 0]), [0.03, 0.02])
     assert np.all(np.isnan(measure.zmp([0, 0, 0.0, 1, 1, 0])))
-    hull = measure.convex_hull(measure.rect_corners((0.1, -0.1, 0.05, -0.05)))
-    assert abs(measure.polygon_margin((0.0, 0.0), hull) - 0.05) < 1e-12
-    assert abs(measure.polygon_margin((0.09, 0.0), hull) - 0.01) < 1e-12
-    assert measure.polygon_margin((0.2, 0.0), hull) < 0
+    assert np.all(np.isnan(measure.zmp([0, 0, 1e-7, 1, 1, 0])))   # below min_fz: no contact
+
+
+def test_zmp_margin_is_the_signed_distance_to_the_polygon():
+    """compute_metrics' ZMP margin (3D) is ifpc.conventions.polygon_margin: the distance to the nearest
+    edge inside, minus the Euclidean distance to the polygon outside (beyond a corner too: the distance
+    to the corner, not to the nearest edge line)."""
+    poly = Sole(x_front=0.1, x_back=-0.1, y_left=0.05, y_right=-0.05).corners()
+
+    def margin(*zmp):
+        log = Log()
+        for k, (x, y) in enumerate(zmp):
+            log.add({"t": 0.005 * k, "zmp_x": x, "zmp_y": y, "foot_tilt_deg": 0.0, "foot_slip": 0.0,
+                     "phase": "single"})
+        m = compute_metrics(log, windows={}, polygons={"single": poly}, planar=False)["zmp_margin_min"]
+        return m["value"], m["t"]
+
+    assert margin((0.0, 0.0), (0.09, 0.0)) == pytest.approx((0.01, 0.005), abs=1e-12)
+    assert margin((0.0, 0.0), (0.2, 0.0)) == pytest.approx((-0.1, 0.005), abs=1e-12)     # out of the front edge
+    assert margin((0.13, 0.09), (0.0, 0.0)) == pytest.approx((-0.05, 0.0), abs=1e-12)    # (0.03, 0.04) off a corner
+    assert margin((np.nan, np.nan), (0.09, 0.0)) == pytest.approx((0.01, 0.005), abs=1e-12)  # no contact: skipped

@@ -9,8 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from ifpc.derive.cli import main
-from ifpc.sim.harness import Log
+from ifpc.cli import main
 from ifpc.sim.scenarios import ScenarioError, prepare, run_scenario
 
 pytestmark = pytest.mark.sim
@@ -44,7 +43,7 @@ def test_infeasible_reference_stops_before_simulating(tmp_path, capsys, args, wh
 
 
 def test_robot_without_what_the_scenario_needs(tmp_path, capsys):
-    from ifpc.runtime.motion import generated_folder
+    from ifpc.runtime.planning import generated_folder
 
     rc, out, err = _cli(capsys, "paper", "--out", tmp_path / "o", "--folder", generated_folder("talos-one-foot"))
     assert rc == 2 and err.strip() == "ifpc: scenario 'paper' needs a planar robot; talos_rf is 3D"
@@ -114,9 +113,9 @@ def test_paper_short_run_tracks_and_stays_flat(paper_run):
     assert all(ok for _, ok, _ in paper_run.checks)
 
 
-def test_paper_outputs(paper_run):
+def test_paper_outputs(paper_run, read_log):
     out = paper_run.out
-    log = Log.read_csv(out / "log.csv")
+    log = read_log(out / "log.csv")
     for col in ("t", "com_x_ref", "com_x", "com_z_ref", "com_z", "fx_ref", "fx", "fz_ref", "fz", "ty_ref", "ty",
                 "zmp_x_ref", "zmp_x", "hand_x_ref", "hand_x", "hand_z_ref", "hand_z", "foot_tilt_deg", "status"):
         assert col in log.columns, col
@@ -135,7 +134,7 @@ def test_paper_outputs(paper_run):
     assert "3.5 cm" in report
 
 
-def test_talos_short_run_switches_to_one_foot(tmp_path):
+def test_talos_short_run_switches_to_one_foot(tmp_path, read_log):
     # 3.2 s: double support, the switch at 2 s, the left foot up by 3 s
     res = run_scenario("talos-one-foot", tmp_path, duration=3.2, progress=False)
     m = res.metrics
@@ -144,7 +143,7 @@ def test_talos_short_run_switches_to_one_foot(tmp_path):
     assert m["zmp_margin_min"]["value"] > 0.01
     assert m["switch_dtheta_ref_max_near"] <= 2.0 * m["switch_dtheta_ref_max_around"] + 0.05
     assert m["left_foot_err_max"] < 0.01
-    log = Log.read_csv(tmp_path / "log.csv")
+    log = read_log(tmp_path / "log.csv")
     lift = log["left_foot_z"][log["t"] >= 3.0]
     assert np.all(lift > 0.04)                       # the lifted foot is up ~5 cm
     assert np.all(log["fz_foot1"][log["t"] >= 2.3] < 1e-6)  # and off the ground
