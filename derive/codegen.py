@@ -21,7 +21,7 @@ import casadi as ca
 from .. import manifest
 from ..conventions import G0
 from ..templates import jinja_env
-from .config import RobotConfig
+from .config import ConfigError, RobotConfig
 from .emit import DOUBLE, Real, Target, emit, sx_function
 from .model import Tree
 from .specs import Derived, Output, Term, chain_joints, combined_outputs
@@ -158,6 +158,13 @@ class Generator:
                     (f"{E}_NC", str(ncs[e]), f"Number of joints of the chain B -> {tree.extremities[name].name}."),
                     (f"{E}_JOINTS", _c_array(chain_joints(tree, name), str), f"theta indices of the chain B -> {tree.extremities[name].name}."),
                 ]
+        seen: set[str] = set()
+        for n, _, _ in d:
+            if n in seen:
+                culprit = next(e for e in tree.extremities if e.upper() in n)
+                raise ConfigError(f"{cfg.path}: key 'extremity': the name '{culprit}' makes the header define "
+                                  f"{U}_{n} twice; rename the extremity")
+            seen.add(n)
         return [{"name": f"{U}_{n}", "value": v, "doc": doc} for n, v, doc in d]
 
     def field_decl(self, o: Output) -> str:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import keyword
+import math
 import re
 import sysconfig
 import tomllib
@@ -29,6 +30,8 @@ _TOP_KEYS = {
 }
 _REQUIRED = ("name", "model", "support_frame", "base_frame")
 _EXTREMITY_KEYS = {"name", "frame"}
+NAME_MAX = 32    # robot and extremity names: they prefix C identifiers (C99 guarantees 31 significant external characters)
+TEXT_MAX = 128   # model names printed in C comments and strings
 _SOLE_KEYS = Sole.KEYS
 
 
@@ -92,28 +95,65 @@ def resolve_model_path(spec: str, base_dir: Path, where: str) -> Path:
     return path.resolve()
 
 
-def _number(value, where: str, key: str) -> float:
+def _number(value, where: str, key: str, bound: float = 1e3) -> float:
+    """A finite number of magnitude at most `bound` (m or rad: larger is a typo, and would overflow
+    the generated constants)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where}: key '{key}': expected a number, got {value!r}")
+        raise ConfigError(f"{where}: key '{key}': expected a number, got {_shown(value)}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: key '{key}': expected a finite number, got {value!r}")
+    if abs(value) > bound:
+        raise ConfigError(f"{where}: key '{key}': {_shown(value)} is out of range (at most {bound:g} in magnitude)")
     return float(value)
+
+
+def _shown(value, limit: int = 60) -> str:
+    """repr of a value, cut to `limit` characters, for one-line messages."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _cut(text: str, limit: int = 40) -> str:
+    """A user-given key or name for a one-line message: control characters escaped, cut to `limit`."""
+    text = "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in str(text))
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+shown_key = _cut
 
 
 def _string(value, where: str, key: str) -> str:
     if not isinstance(value, str) or not value:
-        raise ConfigError(f"{where}: key '{key}': expected a non-empty string, got {value!r}")
+        raise ConfigError(f"{where}: key '{key}': expected a non-empty string, got {_shown(value)}")
     return value
 
 
 def _c_identifier(value: str, where: str, key: str) -> str:
+    """A name printed into C identifiers and macros: a C identifier of at most NAME_MAX characters,
+    no C or Python keyword."""
+    if len(value) > NAME_MAX:
+        raise ConfigError(f"{where}: key '{key}': {len(value)} characters, at most {NAME_MAX} (it prefixes C identifiers)")
     if not _C_IDENT.match(value) or value in _C_KEYWORDS or keyword.iskeyword(value):
-        raise ConfigError(f"{where}: key '{key}': '{value}' is not a valid C identifier")
+        raise ConfigError(f"{where}: key '{key}': {_shown(value)} is not a valid C identifier")
+    return value
+
+
+def check_c_text(value: str, where: str, what: str) -> str:
+    """A model name that the generated C prints in comments and string literals (joint and frame
+    names, the model file name): printable ASCII, at most TEXT_MAX characters, no quote,
+    backslash or comment delimiter."""
+    bad = (len(value) > TEXT_MAX or not value or any(not (" " <= ch <= "~") for ch in value)
+           or any(tok in value for tok in ('"', "\\", "/*", "*/")))
+    if bad:
+        raise ConfigError(f"{where}: {what} {_shown(value)}: the generated C prints it; use at most {TEXT_MAX} "
+                          f"printable ASCII characters without quotes, backslashes or comment delimiters")
     return value
 
 
 def _name_map(table, where: str, key: str) -> dict[str, float]:
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: key '{key}': expected a table of joint = value")
-    return {str(k): _number(v, where, f"{key}.{k}") for k, v in table.items()}
+    return {str(k): _number(v, where, f"{key}.{_cut(str(k))}") for k, v in table.items()}
 
 
 def load_config(path: str | Path) -> RobotConfig:
@@ -126,6 +166,8 @@ def load_config(path: str | Path) -> RobotConfig:
         raise ConfigError(f"{where}: config file not found") from None
     except OSError as exc:
         raise ConfigError(f"{where}: cannot read config: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{where}: not a UTF-8 text file (byte {exc.start})") from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -133,7 +175,7 @@ def load_config(path: str | Path) -> RobotConfig:
 
     unknown = sorted(set(raw) - _TOP_KEYS)
     if unknown:
-        raise ConfigError(f"{where}: unknown key '{unknown[0]}' (allowed: {', '.join(sorted(_TOP_KEYS))})")
+        raise ConfigError(f"{where}: unknown key '{_cut(unknown[0])}' (allowed: {', '.join(sorted(_TOP_KEYS))})")
     for key in _REQUIRED:
         if key not in raw:
             raise ConfigError(f"{where}: missing key '{key}'")
@@ -145,7 +187,7 @@ def load_config(path: str | Path) -> RobotConfig:
     offset = raw.get("support_offset", [0.0, 0.0, 0.0])
     if not isinstance(offset, list) or len(offset) != 3:
         raise ConfigError(f"{where}: key 'support_offset': expected 3 numbers [x, y, z]")
-    offset = tuple(_number(v, where, "support_offset") for v in offset)
+    offset = tuple(_number(v, where, "support_offset", bound=10.0) for v in offset)
 
     planar = raw.get("planar", False)
     if not isinstance(planar, bool):
@@ -161,14 +203,16 @@ def load_config(path: str | Path) -> RobotConfig:
             raise ConfigError(f"{where}: key '{key}': expected a table with name and frame")
         bad = sorted(set(ext) - _EXTREMITY_KEYS)
         if bad:
-            raise ConfigError(f"{where}: key '{key}.{bad[0]}': unknown key (allowed: frame, name)")
+            raise ConfigError(f"{where}: key '{key}.{_cut(bad[0])}': unknown key (allowed: frame, name)")
         for sub in ("name", "frame"):
             if sub not in ext:
                 raise ConfigError(f"{where}: key '{key}': missing '{sub}'")
         ename = _c_identifier(_string(ext["name"], where, f"{key}.name"), where, f"{key}.name")
-        if any(e.name == ename for e in extremities):
-            raise ConfigError(f"{where}: key '{key}.name': duplicate extremity name '{ename}'")
-        extremities.append(Extremity(ename, _string(ext["frame"], where, f"{key}.frame")))
+        same = next((e.name for e in extremities if e.name.upper() == ename.upper()), None)
+        if same is not None:
+            what = "duplicate extremity name" if same == ename else f"extremity name '{ename}' gives the same C macros as"
+            raise ConfigError(f"{where}: key '{key}.name': {what} '{same}'")
+        extremities.append(Extremity(ename, check_c_text(_string(ext["frame"], where, f"{key}.frame"), where, f"key '{key}.frame':")))
 
     sole = None
     if "sole" in raw:
@@ -177,11 +221,15 @@ def load_config(path: str | Path) -> RobotConfig:
             raise ConfigError(f"{where}: key 'sole': expected a table {', '.join(_SOLE_KEYS)}")
         bad = sorted(set(table) - set(_SOLE_KEYS))
         if bad:
-            raise ConfigError(f"{where}: key 'sole.{bad[0]}': unknown key (allowed: {', '.join(_SOLE_KEYS)})")
+            raise ConfigError(f"{where}: key 'sole.{_cut(bad[0])}': unknown key (allowed: {', '.join(_SOLE_KEYS)})")
         missing = [k for k in _SOLE_KEYS if k not in table]
         if missing:
             raise ConfigError(f"{where}: key 'sole': missing '{missing[0]}'")
-        sole = Sole(*(_number(table[k], where, f"sole.{k}") for k in _SOLE_KEYS))
+        sole = Sole(*(_number(table[k], where, f"sole.{k}", bound=10.0) for k in _SOLE_KEYS))
+        if sole.x_front <= sole.x_back:
+            raise ConfigError(f"{where}: key 'sole.x_front': the front edge ({sole.x_front!r}) lies behind the back edge x_back ({sole.x_back!r})")
+        if sole.y_left <= sole.y_right:
+            raise ConfigError(f"{where}: key 'sole.y_left': the left edge ({sole.y_left!r}) lies right of the right edge y_right ({sole.y_right!r})")
         if not (sole.x_back < 0.0 < sole.x_front and sole.y_right < 0.0 < sole.y_left):
             raise ConfigError(f"{where}: key 'sole': RF must lie strictly inside the sole (x_back < 0 < x_front, y_right < 0 < y_left)")
 
@@ -190,9 +238,9 @@ def load_config(path: str | Path) -> RobotConfig:
         name=name,
         model=model,
         model_path=model_path,
-        support_frame=_string(raw["support_frame"], where, "support_frame"),
+        support_frame=check_c_text(_string(raw["support_frame"], where, "support_frame"), where, "key 'support_frame':"),
         support_offset=offset,
-        base_frame=_string(raw["base_frame"], where, "base_frame"),
+        base_frame=check_c_text(_string(raw["base_frame"], where, "base_frame"), where, "key 'base_frame':"),
         planar=planar,
         locked=_name_map(raw.get("locked", {}), where, "locked"),
         extremities=tuple(extremities),

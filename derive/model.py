@@ -14,13 +14,17 @@ moves it by `placement * motion(axis, q)` from the parent body's frame.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, RobotConfig
+from .config import ConfigError, RobotConfig, check_c_text, shown_key
 
 _REVOLUTE = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ": (0, 0, 1)}
 _UNBOUNDED = {"JointModelRUBX": (1, 0, 0), "JointModelRUBY": (0, 1, 0), "JointModelRUBZ": (0, 0, 1)}
@@ -196,14 +200,47 @@ def _add_root_sites(model, path: Path) -> None:
         model.addFrame(pin.Frame(name, 0, 0, pin.SE3(R, pos), pin.FrameType.OP_FRAME))
 
 
+@contextlib.contextmanager
+def native_stderr(sink: list[str]):
+    """Capture what C++ libraries (urdfdom, console_bridge) write to file descriptor 2 while the
+    block runs, and append it to `sink`, so a parse failure is one line and not their chatter."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            sink.append(tmp.read().decode(errors="replace"))
+
+
+def _first_line(*texts: str) -> str:
+    """The first non-empty line of the messages, white space folded (console_bridge's 'Error:' prefix dropped)."""
+    for text in texts:
+        for line in text.splitlines():
+            line = " ".join(line.split())
+            if line.lower().startswith("error:"):
+                line = line[6:].strip()
+            if line and not line.startswith("at line"):
+                return line
+    return "no message"
+
+
 def _load_pinocchio(path: Path):
     import pinocchio as pin
 
+    chatter: list[str] = []
     try:
         if path.suffix.lower() == ".urdf":
-            return pin.buildModelFromUrdf(str(path)), _urdf_checks(path)
+            order = _urdf_checks(path)
+            with native_stderr(chatter):
+                return pin.buildModelFromUrdf(str(path)), order
         _mjcf_checks(path)
-        model = pin.buildModelFromMJCF(str(path))
+        with native_stderr(chatter):
+            model = pin.buildModelFromMJCF(str(path))
         _add_root_sites(model, path)
         return model, None
     except ConfigError:
@@ -211,8 +248,7 @@ def _load_pinocchio(path: Path):
     except ET.ParseError as exc:
         raise ConfigError(f"{path}: invalid XML: {exc}") from None
     except Exception as exc:  # Pinocchio's parsers raise plain RuntimeError/ValueError
-        msg = " ".join(str(exc).split())
-        raise ConfigError(f"{path}: the model parser failed: {msg}") from None
+        raise ConfigError(f"{path}: the model parser failed: {_first_line(''.join(chatter), str(exc))}") from None
 
 
 def _unaligned_axis(jmodel):
@@ -269,7 +305,7 @@ def reduced_pinocchio_model(config: RobotConfig):
     q_ref = pin.neutral(model)
     for jname, value in config.locked.items():
         if jname not in names:
-            raise ConfigError(f"{where}: key 'locked.{jname}': no joint '{jname}' in {config.model_path.name}")
+            raise ConfigError(f"{where}: key 'locked.{shown_key(jname)}': no joint '{shown_key(jname)}' in {config.model_path.name}")
         jid = names.index(jname)
         jm = model.joints[jid]
         kind, _ = _joint_axis(jm, jname, str(config.model_path))
@@ -321,18 +357,22 @@ def build_tree(config: RobotConfig) -> Tree:
     theta_ids = _theta_order(model, file_order)
     joints = []
     kinds, axes = {}, {}
+    check_c_text(config.model_path.name, where, "key 'model': file name")
     for jid in theta_ids:
         jm = model.joints[jid]
+        check_c_text(model.names[jid], mpath, "joint")
         kinds[jid], axes[jid] = _joint_axis(jm, model.names[jid], mpath)
         _check_inertia(model, jid, mpath)
         lo, hi = -np.inf, np.inf
         if jm.nq == 1:
             lo, hi = float(model.lowerPositionLimit[jm.idx_q]), float(model.upperPositionLimit[jm.idx_q])
+            if lo > hi:
+                raise ConfigError(f"{mpath}: joint '{model.names[jid]}': reversed limits (lower {lo!r} > upper {hi!r})")
         joints.append(JointInfo(model.names[jid], kinds[jid], lo, hi))
     theta_index = {jid: k for k, jid in enumerate(theta_ids)}
     for jname in config.posture:
         if jname not in [j.name for j in joints]:
-            raise ConfigError(f"{where}: key 'posture.{jname}': no joint '{jname}' in theta")
+            raise ConfigError(f"{where}: key 'posture.{shown_key(jname)}': no joint '{shown_key(jname)}' in theta")
 
     def frame(name: str, key: str) -> tuple[int, Pose]:
         fid = _frame_id(model, name)
@@ -405,6 +445,9 @@ def build_tree(config: RobotConfig) -> Tree:
         return Frame(name, index[j], E[j] * pose)
 
     support = Frame(config.support_frame, index[s_joint], Pose.identity())
+    if config.base_frame == config.support_frame:
+        raise ConfigError(f"{where}: key 'base_frame': '{config.base_frame}' is the support frame itself; "
+                          f"B must be the hip, joints away from the foot")
     base = tree_frame(config.base_frame, "base_frame")
     extremities, chains = {}, {}
     for i, ext in enumerate(config.extremities):
@@ -423,4 +466,46 @@ def build_tree(config: RobotConfig) -> Tree:
             raise ConfigError(f"{where}: key '{key}': '{ext.frame}' is rigidly attached to base '{config.base_frame}': no joint moves it")
         extremities[ext.name] = fr
         chains[ext.name] = tuple(reversed(chain))
-    return Tree(tuple(bodies), tuple(joints), support, base, extremities, chains)
+    tree = Tree(tuple(bodies), tuple(joints), support, base, extremities, chains)
+    if config.planar:
+        check_planar(tree, where)
+    return tree
+
+
+def check_support_chain(tree: Tree, config: RobotConfig) -> None:
+    """The controller solves eq. 19 for the support leg's accelerations: the chain S -> B needs at
+    least as many joints as a wrench has rows (nt), or D21_RF cannot be invertible."""
+    nt = 3 if config.planar else 6
+    n, b = 0, tree.base.body
+    while tree.bodies[b].parent >= 0:
+        n, b = n + 1, tree.bodies[b].parent
+    if n < nt:
+        raise ConfigError(f"{config.path}: key 'base_frame': the support chain '{config.support_frame}' -> "
+                          f"'{config.base_frame}' has {n} joint{'s' if n != 1 else ''}, fewer than the {nt} rows of "
+                          f"eq. 19 (D21_RF must be invertible)")
+
+
+def _about_y(R: np.ndarray, tol: float = 1e-12) -> bool:
+    """True if R is a rotation about y (it leaves the x-z plane in place)."""
+    R = np.asarray(R, float)
+    return abs(R[1, 1] - 1.0) <= tol and max(abs(R[0, 1]), abs(R[1, 0]), abs(R[1, 2]), abs(R[2, 1])) <= tol
+
+
+def check_planar(tree: Tree, where: str, tol: float = 1e-12) -> None:
+    """A sagittal model (planar = true) must move in the x-z plane of S: every placement rotated
+    about y only, hinges about +-y, slides in the plane, B's axes in the plane. Else one line
+    naming the joint or frame: the derivation keeps rows (x, z, pitch) and would be wrong."""
+    hint = "a sagittal model (planar = true) moves in the x-z plane of S; set planar = false for a 3D model"
+    for b in tree.bodies:
+        if b.parent < 0:
+            continue
+        jname = tree.joints[b.joint].name
+        axis = np.round(np.asarray(b.axis, float), 6).tolist()
+        if not _about_y(b.placement.R, tol):
+            raise ConfigError(f"{where}: key 'planar': joint '{jname}': its placement rotates out of the x-z plane; {hint}")
+        if b.kind == "revolute" and not (abs(abs(b.axis[1]) - 1.0) <= tol and abs(b.axis[0]) <= tol and abs(b.axis[2]) <= tol):
+            raise ConfigError(f"{where}: key 'planar': joint '{jname}': hinge axis {axis} is not +-y; {hint}")
+        if b.kind == "prismatic" and abs(b.axis[1]) > tol:
+            raise ConfigError(f"{where}: key 'planar': joint '{jname}': slide axis {axis} leaves the x-z plane; {hint}")
+    if not _about_y(tree.base.pose.R, tol):
+        raise ConfigError(f"{where}: key 'planar': base frame '{tree.base.name}' is not rotated about y only; {hint}")

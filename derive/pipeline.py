@@ -9,7 +9,7 @@ from ..bundled import default_out
 from .codegen import Generator
 from .config import ConfigError, RobotConfig, load_config
 from .emit import DOUBLE, FLOAT
-from .model import Tree, build_tree
+from .model import Tree, build_tree, check_support_chain
 from .specs import Derived, build_terms
 
 
@@ -45,6 +45,7 @@ def derive(config_path, *, out=None, backend: str = "casadi", real: str = "doubl
     if latex and backend != "sympy":
         raise ConfigError("--latex needs --backend sympy")
     tree = build_tree(config)
+    check_support_chain(tree, config)
     if backend == "sympy":
         from .sympy_backend import build_terms_sympy
 

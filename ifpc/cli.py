@@ -31,6 +31,40 @@ def _fail(msg: str) -> int:
     return 2
 
 
+class _UsageError(Exception):
+    """A bad command line, already phrased as one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (`ifpc: --mu must be ..., got ...`) instead of usage + message + exit."""
+
+    def error(self, message):
+        if message.startswith("argument "):
+            option, _, rest = message[len("argument "):].partition(": ")
+            option = option.split("/")[-1]
+            message = f"{option} {rest}" if option.startswith("-") else f"{option}: {rest}"
+        raise _UsageError(f"{message} (see `{self.prog} --help`)")
+
+
+def _number(kind=float, *, low=None, high=None, low_open=False, unit=""):
+    """An argparse type: a finite number of `kind` in [low, high] (low excluded with low_open)."""
+    def convert(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {'an integer' if kind is int else 'a number'}, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+        if low is not None and (value < low or (low_open and value == low)):
+            what = ("a positive number" if low == 0 else f"> {low:g}") if low_open else \
+                   ("a non-negative number" if low == 0 else f">= {low:g}")
+            raise argparse.ArgumentTypeError(f"must be {what}{unit}, got {text}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"must be at most {high:g}{unit}, got {text}")
+        return value
+    return convert
+
+
 def _derive_command(args) -> str:
     """The `ifpc derive` command line that regenerates what `args` checks."""
     parts = ["ifpc derive", str(args.config)]
@@ -51,6 +85,8 @@ def cmd_derive(args) -> int:
     from .derive.pipeline import derive
 
     t0 = time.perf_counter()
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        return _fail(f"--out {args.out}: exists and is not a folder")
     res = derive(bundled.config_path(args.config), out=args.out, backend=args.backend, real=args.real, latex=args.latex)
     dest, files = res.dest, res.files
     if args.check:
@@ -90,18 +126,13 @@ def cmd_verify(args) -> int:
 
 # -- check-motion ----------------------------------------------------------------------
 def cmd_check_motion(args) -> int:
+    from .runtime.build import BuildError
     from .runtime.feasibility import check_motion
-    from .runtime.load import BuildError, load
-    from .runtime.motion import SCENARIOS, UnknownScenario, generated_folder, scenario
+    from .runtime.load import load
+    from .runtime.planning import SCENARIOS, UnknownScenario, generated_folder, scenario
 
     if args.scenario not in SCENARIOS:
         return _fail(str(UnknownScenario(f"unknown scenario '{args.scenario}' (valid: {', '.join(SCENARIOS)})")))
-    if not (args.mu > 0 and math.isfinite(args.mu)):
-        return _fail(f"--mu must be a positive number, got {args.mu}")
-    if not (args.scale >= 0 and math.isfinite(args.scale)):
-        return _fail(f"--scale must be a non-negative number, got {args.scale}")
-    if args.dt is not None and not (args.dt > 0 and math.isfinite(args.dt)):
-        return _fail(f"--dt must be a positive number, got {args.dt}")
     folder = bundled.generated_folder(args.folder) if args.folder else generated_folder(args.scenario)
     try:
         model = load(folder)
@@ -168,18 +199,10 @@ def _write_csv(path: Path, rep) -> None:
 
 # -- sim -------------------------------------------------------------------------------
 def cmd_sim(args) -> int:
-    from .runtime.load import BuildError
+    from .runtime.build import BuildError
     from .sim.scenarios import ScenarioError, run_scenario
     from .sim.video import VideoUnavailable
 
-    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
-        return _fail(f"--duration must be a positive number of seconds, got {args.duration}")
-    if not (args.scale >= 0 and math.isfinite(args.scale)):
-        return _fail(f"--scale must be a non-negative number, got {args.scale}")
-    if args.settle is not None and not (args.settle >= 0 and math.isfinite(args.settle)):
-        return _fail(f"--settle must be a non-negative number of seconds, got {args.settle}")
-    if not (args.mu > 0 and math.isfinite(args.mu)):
-        return _fail(f"--mu must be a positive number, got {args.mu}")
     try:
         res = run_scenario(args.scenario, args.out, duration=args.duration,
                            folder=None if args.folder is None else bundled.generated_folder(args.folder), mu=args.mu,
@@ -190,7 +213,7 @@ def cmd_sim(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ifpc", description="Inertial Forces Posture Controller: model derivation, verification, runtime and simulation.")
+    p = _Parser(prog="ifpc", description="Inertial Forces Posture Controller: model derivation, verification, runtime and simulation.")
     sub = p.add_subparsers(dest="command", required=True)
 
     d = sub.add_parser("derive", help="derive the model terms of a robot config and emit C99")
@@ -205,23 +228,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("verify", help="check a generated folder against Pinocchio and MuJoCo")
     v.add_argument("folder", help="a folder written by `ifpc derive`, or a bundled robot's name")
-    v.add_argument("--states", type=int, default=200, help="random states (default 200)")
-    v.add_argument("--seed", type=int, default=0)
-    v.add_argument("--tol", type=float, default=1e-10, help="max relative error of a double folder (default 1e-10); float folders use the per-term budget of docs/float.md")
+    v.add_argument("--states", type=_number(int, low=1, high=1_000_000), default=200, help="random states (default 200)")
+    v.add_argument("--seed", type=_number(int, low=0, high=2**32 - 1), default=0, help="seed of the random states (default 0)")
+    v.add_argument("--tol", type=_number(low=0, high=1, low_open=True), default=1e-10, help="max relative error of a double folder (default 1e-10); float folders use the per-term budget of docs/float.md")
     v.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo comparison")
     v.set_defaults(func=cmd_verify)
 
-    from .runtime.motion import SCENARIOS
+    from .runtime.planning import SCENARIOS
 
     c = sub.add_parser("check-motion", help="check that a reference motion satisfies the contact conditions (eq. 7-10)",
                               description="Sample a scenario's reference and report the worst ZMP, f_z and friction "
                                           "margins. Exit 0 feasible, 1 infeasible, 2 bad input.")
     c.add_argument("scenario", help=f"scenario name ({', '.join(SCENARIOS)})")
-    c.add_argument("--mu", type=float, default=1.0, help="friction coefficient (default 1.0)")
-    c.add_argument("--scale", type=float, default=1.0, help="factor on the CoM oscillation amplitudes (default 1.0)")
+    c.add_argument("--mu", type=_number(low=0, high=10, low_open=True), default=1.0, help="friction coefficient (default 1.0)")
+    c.add_argument("--scale", type=_number(low=0, high=100), default=1.0, help="factor on the CoM oscillation amplitudes (default 1.0)")
     c.add_argument("--centred", action="store_true",
                    help="centre the CoM ellipse on the initial CoM (default: its top is the initial CoM)")
-    c.add_argument("--dt", type=float, default=None, help="sampling period, s (default: the scenario's, 0.005)")
+    c.add_argument("--dt", type=_number(low=0, high=1, low_open=True, unit=" s"), default=None, help="sampling period, s (default: the scenario's, 0.005)")
     c.add_argument("--folder", default=None, help="generated folder or bundled robot name (default: the scenario's committed one)")
     c.add_argument("--kinematics", action="store_true",
                    help="also follow the hand references by inverse kinematics: joint limits and singularities")
@@ -235,11 +258,11 @@ def build_parser() -> argparse.ArgumentParser:
                     "Exit 0 checks passed, 1 a check failed, 2 bad input.")
     s.add_argument("scenario", help=f"scenario name ({', '.join(SCENARIOS)})")
     s.add_argument("--out", type=Path, required=True, help="output folder")
-    s.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the whole scenario, 18 s)")
+    s.add_argument("--duration", type=_number(low=0, low_open=True, unit=" s"), default=None, help="simulated seconds (default: the whole scenario, 18 s)")
     s.add_argument("--video", action="store_true", help="also write video.mp4 (offscreen rendering, needs imageio-ffmpeg)")
-    s.add_argument("--mu", type=float, default=1.0, help="friction coefficient of floor and soles (default 1.0)")
-    s.add_argument("--scale", type=float, default=1.0, help="factor on the CoM oscillation amplitudes (default 1.0)")
-    s.add_argument("--settle", type=float, default=None,
+    s.add_argument("--mu", type=_number(low=0, high=10, low_open=True), default=1.0, help="friction coefficient of floor and soles (default 1.0)")
+    s.add_argument("--scale", type=_number(low=0, high=100), default=1.0, help="factor on the CoM oscillation amplitudes (default 1.0)")
+    s.add_argument("--settle", type=_number(low=0, high=60, unit=" s"), default=None,
                    help="seconds standing with the servos holding the posture before the controller starts "
                         "(default: the scenario's, 0.5 s paper, 2 s talos-one-foot)")
     s.add_argument("--folder", default=None, help="generated folder or bundled robot name (default: the scenario's committed one)")
@@ -249,7 +272,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except _UsageError as exc:
+        return _fail(str(exc))
     try:
         return args.func(args)
     except (ConfigError, ManifestError) as exc:

@@ -215,6 +215,13 @@ def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float 
     return rep
 
 
+def mujoco_complaint(model_path: Path, exc: Exception) -> str:
+    """MuJoCo's compiler error on a model file as one line: the complaint and the element it names."""
+    lines = [" ".join(line.split()) for line in str(exc).splitlines() if line.strip()]
+    lines = [line[len("XML Error: "):] if line.startswith("XML Error: ") else line for line in lines]
+    return f"{model_path}: MuJoCo rejects the model: {'; '.join(lines) or type(exc).__name__}"
+
+
 def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-10, mujoco: bool = True,
                   mujoco_states: int = 20, out=None) -> int:
     """Run both checks on a folder and print their tables; 0 if every term is within tolerance.
@@ -231,11 +238,18 @@ def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-1
     with tqdm(total=states, desc=f"verify {model.name} vs Pinocchio", unit="state", file=sys.stderr,
               disable=None, leave=False) as bar:
         reports = [check_pinocchio(model, config, states, seed, tol, progress=bar.update, budget=budget)]
+    print(reports[0].table(), file=out)
+    rejected = None
     if mujoco:
-        reports.append(check_mujoco(model, config, min(states, mujoco_states), seed, budget=budget))
-    for rep in reports:
-        print(rep.table(), file=out)
-    ok = all(r.ok for r in reports)
+        try:
+            reports.append(check_mujoco(model, config, min(states, mujoco_states), seed, budget=budget))
+        except ValueError as exc:   # MuJoCo's compiler refused the model file
+            rejected = mujoco_complaint(config.model_path, exc)
+        else:
+            print(reports[-1].table(), file=out)
+    if rejected is not None:
+        print(f"ifpc: {rejected}", file=sys.stderr)
+    ok = all(r.ok for r in reports) and rejected is None
     what = f"float build, {states} random states" if budget else f"{states} random states"
     print(f"{model.name}: {'PASS' if ok else 'FAIL'} ({what}, seed {seed})", file=out)
     return 0 if ok else 1

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from ..config import ConfigError
 from ..model import Pose, Tree
 
 _TOL = 1e-12
@@ -75,27 +74,6 @@ class PlanarFrame:
     alpha: sp.Expr
     origin: tuple
     R: sp.Matrix
-
-
-def check_planar(tree: Tree, where: str) -> None:
-    """Refuse a tree that does not move in the x-z plane of S, naming the joint or frame."""
-    for b in tree.bodies:
-        if b.parent < 0:
-            continue
-        jname = tree.joints[b.joint].name
-        if _y_angle(b.placement.R) is None:
-            raise ConfigError(f"{where}: joint '{jname}': its placement rotates out of the x-z plane of S; "
-                              f"--backend sympy needs a planar model: use the CasADi backend")
-        axis = np.asarray(b.axis, float)
-        if b.kind == "revolute" and not (abs(abs(axis[1]) - 1.0) < _TOL and abs(axis[0]) < _TOL and abs(axis[2]) < _TOL):
-            raise ConfigError(f"{where}: joint '{jname}': axis {np.round(axis, 6).tolist()} is not +-y in S; "
-                              f"--backend sympy needs a planar model (hinges about y): use the CasADi backend")
-        if b.kind == "prismatic" and abs(axis[1]) > _TOL:
-            raise ConfigError(f"{where}: joint '{jname}': slide axis {np.round(axis, 6).tolist()} leaves the x-z plane of S; "
-                              f"--backend sympy needs a planar model: use the CasADi backend")
-    if _y_angle(tree.base.pose.R) is None:
-        raise ConfigError(f"{where}: base frame '{tree.base.name}' is not rotated about y only; "
-                          f"--backend sympy needs B's axes in the plane: use the CasADi backend")
 
 
 def _child(alpha0, p0, b, theta):

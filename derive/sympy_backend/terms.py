@@ -14,7 +14,7 @@ from ifpc.conventions import G0
 from ..config import ConfigError, RobotConfig
 from ..model import Tree
 from ..specs import Derived, model_terms
-from .kinematics import base_frame, check_planar, extremity_frame, homogeneous
+from .kinematics import base_frame, extremity_frame, homogeneous
 from .lagrange import Clock, com_exact, lagrangian, too_large
 from .trig import compact
 
@@ -45,7 +45,6 @@ def build_terms_sympy(tree: Tree, config: RobotConfig, *, g0: float = G0, budget
     if not config.planar:
         raise ConfigError(f"{where}: key 'planar': --backend sympy derives sagittal models only "
                           f"(planar = true); use the default CasADi backend for 3D models")
-    check_planar(tree, where)
     cost = derivation_cost(tree)
     if cost > max_cost:
         depth = max(len(tree.support_path(i)) - 1 for i in range(len(tree.bodies)))

@@ -21,7 +21,7 @@ from ifpc.derive import sympy_backend
 from ifpc.derive.codegen import write_folder
 from ifpc.derive.config import ConfigError, load_config
 from ifpc.derive.emit import DOUBLE, FLOAT, Target
-from ifpc.derive.model import build_tree
+from ifpc.derive.model import build_tree, check_planar
 from ifpc.derive.pipeline import derive
 from ifpc.derive.sympy_backend import kinematics, lagrange, latex, printer, terms, trig
 from ifpc.runtime import load
@@ -35,6 +35,20 @@ PLANAR = {
 DOC = REPO / "docs" / "sagittal_model.md"
 N_STATES = 200
 TOL = 1e-12
+
+
+def momentum_direct(lag: lagrange.Lagrangian) -> sp.Matrix:
+    """h_S from the bodies: (sum m v_c (x, z) ; sum (r_c x m v_c)_y + I_yy w), exact, at xi = 0."""
+    def rate(f):
+        return sp.Add(*[sp.diff(f, a) * da for a, da in zip(lag.theta, lag.dtheta)])
+
+    px = pz = L = sp.S.Zero
+    for b in lag.bodies:
+        vx, vz, w = rate(b.com[0]), rate(b.com[2]), rate(b.alpha)
+        px += b.mass * vx
+        pz += b.mass * vz
+        L += b.mass * (b.com[2] * vx - b.com[0] * vz) + b.iyy * w   # (r x v)_y = r_z v_x - r_x v_z
+    return sp.Matrix([trig.trig_reduce(px), trig.trig_reduce(pz), trig.trig_reduce(L)])
 
 
 @pytest.fixture(scope="module", params=sorted(PLANAR))
@@ -60,21 +74,19 @@ def _rel(a, b) -> float:
 def test_backends_agree_on_every_term(pair):
     """Every C function and every field of <prefix>_terms, 200 random states, 1e-12 relative (norm-wise)."""
     ca_m, sy_m = pair["casadi_model"], pair["sympy_model"]
-    assert sy_m.manifest["backend"] == "sympy" and ca_m.manifest["backend"] == "casadi"
-    assert [f["name"] for f in sy_m.manifest["functions"]] == [f["name"] for f in ca_m.manifest["functions"]]
+    assert sy_m.manifest.backend == "sympy" and ca_m.manifest.backend == "casadi"
+    assert [f.name for f in sy_m.manifest.functions] == [f.name for f in ca_m.manifest.functions]
     rng = np.random.default_rng(3)
     worst: dict[str, float] = {}
     for _ in range(N_STATES):
         th = rng.uniform(-np.pi, np.pi, ca_m.nj)
         dth = rng.uniform(-4.0, 4.0, ca_m.nj)
-        for f in ca_m.manifest["functions"]:
-            if f["name"] == "terms":
-                a, b = ca_m.terms(th, dth), sy_m.terms(th, dth)
-                pairs = [(f"terms.{k}", a[k], b[k]) for k in a]
-            else:
-                args = [th, dth][:len(f["inputs"])]
-                a, b = ca_m.call(f["name"], *args), sy_m.call(f["name"], *args)
-                pairs = [(f"{f['name']}.{o['name']}", x, y) for o, x, y in zip(f["outputs"], a, b)]
+        a, b = ca_m.terms(th, dth), sy_m.terms(th, dth)
+        pairs = [(f"terms.{k}", a[k], b[k]) for k in a]
+        for f in ca_m.manifest.functions:
+            args = [th, dth][:len(f.inputs)]
+            a, b = ca_m.call(f.name, *args), sy_m.call(f.name, *args)
+            pairs += [(f"{f.name}.{o.name}", x, y) for o, x, y in zip(f.outputs, a, b)]
             for key, x, y in pairs:
                 worst[key] = max(worst.get(key, 0.0), _rel(x, y))
     bad = {k: v for k, v in worst.items() if v > TOL}
@@ -114,7 +126,7 @@ def test_g2_is_minus_gravity_wrench(pair):
 def test_momentum_is_d21_dtheta_and_the_bodies_momentum(pair):
     """h_S = D21 dtheta equals (sum m v_c ; sum (r_c x m v_c)_y + I_yy w) from the bodies, exactly."""
     lag = _lagrangian(pair)
-    direct = lagrange.momentum_direct(lag)
+    direct = momentum_direct(lag)
     via_d21 = lag.blocks["D21"] * lag.dtheta
     assert (direct - via_d21).applyfunc(trig.trig_reduce) == sp.zeros(3, 1)
 
@@ -186,8 +198,8 @@ def test_out_of_plane_joint_is_refused(four_link):
     k = next(i for i, b in enumerate(bodies) if b.joint >= 0 and tree.joints[b.joint].name == "j4")
     bodies[k] = dataclasses.replace(bodies[k], axis=np.array([1.0, 0.0, 0.0]))
     bad = dataclasses.replace(tree, bodies=tuple(bodies))
-    with pytest.raises(ConfigError, match=r"joint 'j4': axis .* is not \+-y"):
-        terms.build_terms_sympy(bad, config)
+    with pytest.raises(ConfigError, match=r"joint 'j4': hinge axis .* is not \+-y"):
+        check_planar(bad, str(config.path))
 
 
 def test_package_exports_what_the_pipeline_imports():
