@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ifpc.bundled import generated_folder
 from ifpc.manifest import Manifest
 
 from .build import BuildError, build_shared, folder_hash
@@ -137,5 +138,5 @@ class Model:
 
 
 def load(folder) -> Model:
-    """Compile (if needed) and load a folder written by `ifpc derive`."""
-    return Model(Path(folder))
+    """Compile (if needed) and load a folder written by `ifpc derive`, or a bundled robot's by name."""
+    return Model(generated_folder(folder))

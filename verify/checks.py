@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ifpc.conventions import PLANAR_ROWS
 from ifpc.derive.config import ConfigError, RobotConfig, load_config
 from ifpc.manifest import Manifest, ManifestError
 from ifpc.runtime import load
-from ifpc.sim.mjcheck import build_model, mujoco_terms
+from ifpc.sim.mjcheck import build_model, mujoco_momentum, mujoco_terms
 
 from .reference import PinocchioReference
 
@@ -193,7 +194,8 @@ def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: flo
 
 
 def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float = 1e-9, budget: bool = False) -> Report:
-    """Total mass, CoM and D11 (foot held, armature removed) against MuJoCo's own model of the same file.
+    """Total mass, CoM, D11 (foot held, armature removed) and the momentum about RF (mj_subtreeVel,
+    base velocity from the support constraint) against MuJoCo's own model of the same file.
 
     budget=True (float folders): each term against its FLOAT_BUDGET entry instead of tol.
     """
@@ -202,16 +204,18 @@ def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float 
         config.model_path, joint_names=model.joint_names, locked=config.locked,
         support_frame=config.support_frame, support_offset=config.support_offset,
         base_frame=config.base_frame, extremities={}, planar=config.planar)
-    rep = Report("MuJoCo (mj_fullM with the support foot held, armature removed)", tol, budget=budget)
+    rep = Report("MuJoCo (mj_fullM, mj_subtreeVel with the support foot held, armature removed)", tol, budget=budget)
     rng = np.random.default_rng(seed + 1)
+    held = dict(joint_names=model.joint_names, locked=config.locked, support_frame=config.support_frame,
+                support_offset=np.asarray(config.support_offset), model=mj)
+    rows = list(PLANAR_ROWS) if model.planar else slice(None)
     for _ in range(states):
-        th, _, _ = ref.random_state(rng)
-        out = mujoco_terms(config.model_path, joint_names=model.joint_names, locked=config.locked,
-                           support_frame=config.support_frame, support_offset=np.asarray(config.support_offset),
-                           theta=th, model=mj)
+        th, dth, _ = ref.random_state(rng)
+        out = mujoco_terms(config.model_path, theta=th, **held)
         rep.add("mass", np.array([model.mass]), np.array([out["mass"]]))
         rep.add("com", model.com(th), out["com"])
         rep.add("mass_matrix", model.mass_matrix(th), out["mass_matrix"])
+        rep.add("momentum", model.momentum(th, dth), mujoco_momentum(config.model_path, theta=th, dtheta=dth, **held)[rows])
     return rep
 
 
