@@ -62,7 +62,7 @@ int main(int argc, char **argv)
     ifpc_gains_default(&gains);
     if (argc > 2 && strcmp(argv[2], "plain") == 0)
         gains.inertia_weighted = 0; /* redundancy in the plain (joint-space) metric */
-    ifpc_model_vector(2, theta);
+    ifpc_model_vector(IFPC_VECTOR_POSTURE, theta);
     if (ifpc_init(&st, dt, -1) != IFPC_OK || ifpc_reset(&st, theta, 0) != IFPC_OK) {
         fprintf(stderr, "init/reset failed\n");
         return 1;

@@ -6,9 +6,14 @@
     res = ctl.tick(theta, dtheta, ref)              # TickResult: theta_ref, ddtheta_ref, tau, ...
 
 The C library is compiled from runtime/c/*.c and the folder's src/*.c with
--DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX>; the ctypes structs mirror ifpc_gains_t,
-ifpc_ref_t and ifpc_out_t from the manifest dimensions and are checked field by field
-against the offsets the library reports (ifpc_layout), so a layout drift fails loudly.
+-DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX>. The C structs ifpc_gains_t, ifpc_ref_t and
+ifpc_out_t are written once, as X-macro field lists in runtime/c/ifpc.h; the ctypes structs here
+are built at load time from what the library reports of them (ifpc_layout: name, offset, size,
+element type and shape of every field), then checked against the library's offsets and sizeof
+and against the fields of Gains, Reference and TickResult, so a layout drift fails loudly.
+The enums of ifpc.h that the binding passes or reads (ifpc_status_t, ifpc_phase_t, ifpc_struct_t,
+ifpc_type_t, ifpc_joint_set_t, ifpc_vector_t, ifpc_dim_t and the IFPC_FLAG_* bits) are mirrored
+below as IntEnum / IntFlag (tests/runtime/test_c_runtime.py compares them with the header).
 """
 
 from __future__ import annotations
@@ -16,13 +21,15 @@ from __future__ import annotations
 import ctypes
 import enum
 import hashlib
-import json
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
 
-from .load import REALS, Model, build_shared, folder_hash
+from ifpc.manifest import Manifest
+
+from .build import build_shared, folder_hash
+from .load import REALS, Model
 
 RUNTIME_C = Path(__file__).resolve().parent / "c"
 DEFAULT_DT = 0.005
@@ -58,6 +65,105 @@ class Phase(enum.IntEnum):
     DOUBLE = 1  # the second foot is on the ground too (section 3.3)
 
 
+class Struct(enum.IntEnum):
+    """ifpc_struct_t: the public C structs, the selector of ifpc_sizeof and ifpc_layout."""
+
+    STATE = 0  # ifpc_state_t (opaque: no fields listed)
+    GAINS = 1  # ifpc_gains_t
+    REF = 2    # ifpc_ref_t
+    OUT = 3    # ifpc_out_t
+
+
+class FieldType(enum.IntEnum):
+    """ifpc_type_t: the element type of a struct field, as ifpc_layout reports it."""
+
+    REAL = 0      # ifpc_real: double, or float for a float folder
+    INT = 1       # int
+    UNSIGNED = 2  # unsigned int
+
+
+class JointSet(enum.IntEnum):
+    """ifpc_joint_set_t: the joint index sets of ifpc_init, the selector of ifpc_joint_set."""
+
+    SUPPORT = 0      # the support chain S -> B (eq. 19's theta_RF)
+    SECOND_FOOT = 1  # the second foot's chain (empty without a second foot)
+    POSTURE = 2      # the joints in no chain (joint-space posture PD)
+
+
+class Vector(enum.IntEnum):
+    """ifpc_vector_t: the model vectors compiled in, the selector of ifpc_model_vector."""
+
+    THETA_MIN = 0  # lower joint limits
+    THETA_MAX = 1  # upper joint limits
+    POSTURE = 2    # the configured posture
+
+
+class Dim(enum.IntEnum):
+    """ifpc_dim_t: the model dimensions compiled in, the selector of ifpc_dim."""
+
+    NJ = 0      # joints
+    NT = 1      # rows of a wrench or twist
+    NE = 2      # extremities
+    PLANAR = 3  # 1 for a sagittal model
+
+
+@dataclass(frozen=True)
+class CField:
+    """A field of a public C struct, as ifpc_layout reports it."""
+
+    name: str
+    offset: int               # bytes
+    size: int                 # bytes
+    type: FieldType
+    shape: tuple[int, ...]    # () scalar, (n,) vector, (nr, nc) matrix (row-major; nr = max(ne, 1) extremities)
+
+
+#: Python type of every int field of the C structs (any other scalar is a float, any array float64).
+INT_FIELDS = {"integrate_measured": bool, "inertia_weighted": bool, "phase": Phase, "status": Status, "flags": Flag}
+#: Matrix fields holding one 4 x 4 pose per extremity row (16 columns in C, (ne, 4, 4) in Python).
+POSE_FIELDS = ("ext_pose",)
+
+
+def c_layout(lib, which: Struct) -> list[CField]:
+    """Every field of a public struct of a loaded IFPC library, in struct order (ifpc_layout)."""
+    out, i = [], 0
+    name, off, size, typ, shape = ctypes.c_char_p(), ctypes.c_size_t(), ctypes.c_size_t(), ctypes.c_int(), (ctypes.c_int * 2)()
+    while lib.ifpc_layout(int(which), i, ctypes.byref(name), ctypes.byref(off), ctypes.byref(size), ctypes.byref(typ),
+                          shape) == 0:
+        out.append(CField(name.value.decode(), off.value, size.value, FieldType(typ.value), tuple(n for n in shape if n)))
+        i += 1
+    return out
+
+
+def c_struct_type(name: str, layout: list[CField], real, sizeof: int) -> type:
+    """The ctypes.Structure of a C struct built from its layout (ifpc_layout) with `real` (c_double or c_float)
+    as ifpc_real; RuntimeError unless every field offset and size and the total size match the library's."""
+    base = {FieldType.REAL: real, FieldType.INT: ctypes.c_int, FieldType.UNSIGNED: ctypes.c_uint}
+
+    def ctype(f: CField):
+        t = base[f.type]
+        for n in reversed(f.shape):
+            t = t * n
+        return t
+
+    T = type(name, (ctypes.Structure,), {"_fields_": [(f.name, ctype(f)) for f in layout]})
+    got = [CField(f.name, getattr(T, f.name).offset, getattr(T, f.name).size, f.type, f.shape) for f in layout]
+    if got != layout or ctypes.sizeof(T) != sizeof:
+        diff = [(c, p) for c, p in zip(layout, got) if c != p]
+        raise RuntimeError(f"ctypes {name} differs from the C layout (sizeof C {sizeof}, ctypes {ctypes.sizeof(T)}): "
+                           f"(C, ctypes) {diff}")
+    return T
+
+
+class _CStruct:
+    """One instance of a C struct and numpy views of its array fields."""
+
+    def __init__(self, T: type, layout: list[CField]):
+        self.c = T()
+        self.layout = layout
+        self.views = {f.name: np.ctypeslib.as_array(getattr(self.c, f.name)) for f in layout if f.shape}
+
+
 class ControllerError(RuntimeError):
     """init or reset failed; .status holds the Status."""
 
@@ -68,7 +174,7 @@ class ControllerError(RuntimeError):
 
 @dataclass
 class Reference:
-    """The references of one tick, as the motion generator (ifpc.runtime.motion) fills them.
+    """The references of one tick, as the motion generator fills them (ifpc.runtime.references.controller_reference).
 
     Frames: S is the support-foot frame (inertial, origin RF, z up, x forward); B is the base.
     Rows of wrenches, momenta and twists: nt = 6 (x y z rx ry rz), or nt = 3 in the sagittal
@@ -93,7 +199,7 @@ class Reference:
                            The orientation error is log(R_ref R^T) in B axes.
     posture  (nj,)  joint posture reference: the target of the joints in no chain (head, ...)
                     and of the null-space term of redundant chains, rad or m (a planned one for
-                    demanding tasks: ifpc.runtime.motion.plan_posture). The null-space term also
+                    demanding tasks: ifpc.runtime.planning.plan_posture). The null-space term also
                     keeps chain joints out of their limits (Gains.kL_p, limit_band, limit_weight).
     phase    Phase.SINGLE or Phase.DOUBLE (or "single" / "double").
     """
@@ -152,11 +258,6 @@ class Gains:
     armature: np.ndarray | None = None
     inertia_weighted: bool | None = None
 
-    def copy(self) -> "Gains":
-        return Gains(**{f.name: (np.array(getattr(self, f.name), dtype=float)
-                                 if isinstance(getattr(self, f.name), np.ndarray) else getattr(self, f.name))
-                        for f in fields(self)})
-
 
 @dataclass
 class TickResult:
@@ -197,43 +298,41 @@ class Controller:
 
     def __init__(self, folder, dt: float = DEFAULT_DT, gains: Gains | None = None, second_foot="auto"):
         self.folder = Path(folder).resolve()
-        manifest_path = self.folder / "MANIFEST.json"
-        if not manifest_path.is_file():
-            raise FileNotFoundError(f"{self.folder}: no MANIFEST.json (not a folder written by `ifpc derive`)")
-        self.manifest = json.loads(manifest_path.read_text())
+        #: the folder's typed MANIFEST.json (ifpc.manifest.Manifest; ManifestError if missing or unreadable)
+        self.manifest: Manifest = Manifest.load(self.folder)
         #: the folder's C real type, "double" or "float" (the runtime is then compiled with -DIFPC_REAL=float:
         #: every struct field is float, inputs are rounded to float32, outputs widened to float64)
-        self.real: str = self.manifest.get("real", "double")
-        if self.real not in REALS:
-            raise ValueError(f"{self.folder}: unknown real type {self.real!r} in MANIFEST.json (expected double or float)")
+        self.real: str = self.manifest.real
         self._creal, self._dtype = REALS[self.real]
-        robot = self.manifest["robot"]
-        self.name: str = robot["name"]
-        self.nj: int = robot["nj"]
-        self.nt: int = robot["nt"]
-        self.ne: int = robot["ne"]
-        self.planar: bool = robot["planar"]
-        self.mass: float = robot["mass"]
-        self.joint_names: list[str] = list(robot["joint_names"])
-        self.extremity_names: list[str] = [e["name"] for e in robot["extremities"]]
-        self.extremity_joints: dict[str, list[int]] = {e["name"]: list(e["joints"]) for e in robot["extremities"]}
+        robot = self.manifest.robot
+        self.name: str = robot.name
+        self.nj: int = robot.nj
+        self.nt: int = robot.nt
+        self.ne: int = robot.ne
+        self.planar: bool = robot.planar
+        self.mass: float = robot.mass
+        self.joint_names: list[str] = list(robot.joint_names)
+        self.extremity_names: list[str] = [e.name for e in robot.extremities]
+        self.extremity_joints: dict[str, list[int]] = {e.name: list(e.joints) for e in robot.extremities}
         self.dt = float(dt)
         self._model: Model | None = None
 
         self.library_path = self._build()
         self.lib = ctypes.CDLL(str(self.library_path))
         self._bind()
-        self._gains_t, self._ref_t, self._out_t = self._struct_types()
-        self._check_layout()
+        self._layout = {s: c_layout(self.lib, s) for s in (Struct.GAINS, Struct.REF, Struct.OUT)}
+        types = {s: c_struct_type(f"ifpc_{s.name.lower()}_t", self._layout[s], self._creal, self.lib.ifpc_sizeof(int(s)))
+                 for s in self._layout}
+        self._check_fields()
+        self._gains_t, self._ref_t, self._out_t = types[Struct.GAINS], types[Struct.REF], types[Struct.OUT]
 
-        n_state = self.lib.ifpc_sizeof(0)
+        n_state = self.lib.ifpc_sizeof(int(Struct.STATE))
         self._state = (ctypes.c_double * ((n_state + 7) // 8))()
-        self._gains_c = self._gains_t()
-        self._ref_c = self._ref_t()
-        self._out_c = self._out_t()
-        self._views = {s: {f[0]: np.ctypeslib.as_array(getattr(obj, f[0])) for f in obj._fields_
-                           if f[1] not in (ctypes.c_int, ctypes.c_uint, ctypes.c_double, ctypes.c_float)}
-                       for s, obj in (("gains", self._gains_c), ("ref", self._ref_c), ("out", self._out_c))}
+        self._gains_c = _CStruct(self._gains_t, self._layout[Struct.GAINS])   # the gains in use
+        self._ref_c = _CStruct(self._ref_t, self._layout[Struct.REF])         # the reference of the next tick
+        self._out_c = _CStruct(self._out_t, self._layout[Struct.OUT])         # the outputs of the last tick
+        self._scratch_gains = _CStruct(self._gains_t, self._layout[Struct.GAINS])  # default_gains
+        self._scratch_ref = _CStruct(self._ref_t, self._layout[Struct.REF])        # hold_reference
 
         if second_foot == "auto":
             feet = [i for i, n in enumerate(self.extremity_names) if "foot" in n.lower()]
@@ -261,10 +360,10 @@ class Controller:
         return build_shared(sources, [self.folder / "include", RUNTIME_C], f"ifpc_ctl_{self.name}", h.hexdigest()[:24], extra)
 
     def _bind(self) -> None:
-        L, vp, dp = self.lib, ctypes.c_void_p, ctypes.POINTER(self._creal)
+        L, vp, dp, ip = self.lib, ctypes.c_void_p, ctypes.POINTER(self._creal), ctypes.POINTER(ctypes.c_int)
         L.ifpc_sizeof.argtypes, L.ifpc_sizeof.restype = [ctypes.c_int], ctypes.c_size_t
         L.ifpc_layout.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_char_p),
-                                  ctypes.POINTER(ctypes.c_size_t), ctypes.POINTER(ctypes.c_size_t)]
+                                  ctypes.POINTER(ctypes.c_size_t), ctypes.POINTER(ctypes.c_size_t), ip, ip]
         L.ifpc_layout.restype = ctypes.c_int
         L.ifpc_dim.argtypes, L.ifpc_dim.restype = [ctypes.c_int], ctypes.c_int
         L.ifpc_model_vector.argtypes, L.ifpc_model_vector.restype = [ctypes.c_int, dp], ctypes.c_int
@@ -274,56 +373,64 @@ class Controller:
         L.ifpc_ref_hold.argtypes, L.ifpc_ref_hold.restype = [vp, vp], None
         L.ifpc_tick.argtypes = [vp, vp, dp, dp, dp, vp, vp]
         L.ifpc_tick.restype = ctypes.c_int
-        L.ifpc_joint_set.argtypes, L.ifpc_joint_set.restype = [vp, ctypes.c_int, ctypes.POINTER(ctypes.c_int)], ctypes.c_int
-        L.ifpc_status_str.argtypes, L.ifpc_status_str.restype = [ctypes.c_int], ctypes.c_char_p
-        dims = [L.ifpc_dim(i) for i in range(4)]
-        if dims != [self.nj, self.nt, self.ne, int(self.planar)]:
-            raise RuntimeError(f"{self.library_path}: compiled dimensions {dims} differ from the manifest")
-        vecs = []
-        for i in range(3):
+        L.ifpc_joint_set.argtypes, L.ifpc_joint_set.restype = [vp, ctypes.c_int, ip], ctypes.c_int
+        dims = {d.name: L.ifpc_dim(int(d)) for d in Dim}
+        want = {"NJ": self.nj, "NT": self.nt, "NE": self.ne, "PLANAR": int(self.planar)}
+        if dims != want:
+            raise RuntimeError(f"{self.library_path}: compiled dimensions {dims} differ from the manifest {want}")
+        vecs = {}
+        for which in Vector:
             v = np.zeros(self.nj, dtype=self._dtype)
-            L.ifpc_model_vector(i, self._ptr(v))
-            vecs.append(v.astype(np.float64))
+            L.ifpc_model_vector(int(which), self._ptr(v))
+            vecs[which] = v.astype(np.float64)
         #: lower and upper joint limits and the configured posture, from the generated header
-        self.theta_min, self.theta_max, self.posture = vecs
+        self.theta_min, self.theta_max, self.posture = vecs[Vector.THETA_MIN], vecs[Vector.THETA_MAX], vecs[Vector.POSTURE]
 
-    def _struct_types(self):
-        nj, nt, ne1 = self.nj, self.nt, max(self.ne, 1)
-        d = self._creal
+    def _check_fields(self) -> None:
+        """The Python side of each C struct has exactly its fields (Gains, Reference, TickResult) and a type for each int."""
+        for which, cls in ((Struct.GAINS, Gains), (Struct.REF, Reference), (Struct.OUT, TickResult)):
+            c_names = {f.name for f in self._layout[which]}
+            py_names = {f.name for f in fields(cls)}
+            if c_names != py_names:
+                raise RuntimeError(f"{cls.__name__} and ifpc_{which.name.lower()}_t differ: only in C {sorted(c_names - py_names)}, "
+                                   f"only in Python {sorted(py_names - c_names)}")
+            untyped = [f.name for f in self._layout[which] if f.type != FieldType.REAL and f.name not in INT_FIELDS]
+            if untyped or any(f.shape and f.type != FieldType.REAL for f in self._layout[which]):
+                raise RuntimeError(f"ifpc_{which.name.lower()}_t: int fields without a Python type (INT_FIELDS) or int arrays: "
+                                   f"{untyped or [f.name for f in self._layout[which] if f.shape]}")
 
-        class GainsT(ctypes.Structure):
-            _fields_ = [("kF_v", d * nt), ("kF_p", d * nt), ("kF_i", d * nt),
-                        ("kP_v", (d * nt) * ne1), ("kP_p", (d * nt) * ne1),
-                        ("kJ_v", d * nj), ("kJ_p", d * nj), ("kC_p", d * nt),
-                        ("rcond_support", d), ("rcond_ext", d), ("limit_tol", d), ("integrate_measured", ctypes.c_int),
-                        ("kL_p", d * nj), ("limit_band", d * nj), ("limit_weight", d), ("armature", d * nj),
-                        ("inertia_weighted", ctypes.c_int)]
+    # -- C structs <-> Python values -----------------------------------------------
+    def _read(self, s: _CStruct) -> dict:
+        """Every field of a C struct as a Python value: arrays copied to float64 (extremity rows cut to ne,
+        poses as 4 x 4), real scalars as float, int scalars as their INT_FIELDS type."""
+        vals = {}
+        for f in s.layout:
+            if not f.shape:
+                v = getattr(s.c, f.name)
+                vals[f.name] = float(v) if f.type == FieldType.REAL else INT_FIELDS[f.name](v)
+                continue
+            a = np.array(s.views[f.name], dtype=float)
+            if len(f.shape) == 2:
+                a = a[: self.ne]
+                if f.name in POSE_FIELDS:
+                    a = a.reshape(self.ne, 4, 4)
+            vals[f.name] = a
+        return vals
 
-        class RefT(ctypes.Structure):
-            _fields_ = [("phase", ctypes.c_int), ("Q", d * nt), ("iQ", d * nt), ("iiQ", d * nt),
-                        ("ext_pose", (d * 16) * ne1), ("ext_vel", (d * nt) * ne1), ("ext_acc", (d * nt) * ne1),
-                        ("posture", d * nj)]
-
-        class OutT(ctypes.Structure):
-            _fields_ = [("status", ctypes.c_int), ("flags", ctypes.c_uint), ("rcond_support", d), ("rcond_ext", d),
-                        ("theta_ref", d * nj), ("dtheta_ref", d * nj), ("ddtheta_ref", d * nj), ("tau", d * nj),
-                        ("uF", d * nt), ("wrench", d * nt), ("wrench_pred", d * nt),
-                        ("iQ", d * nt), ("iiQ", d * nt), ("iiiQ_err", d * nt),
-                        ("ext_err", (d * nt) * ne1), ("closure_vel", d * nt), ("base_err", d * nt)]
-
-        return GainsT, RefT, OutT
-
-    def _check_layout(self) -> None:
-        for which, T in ((1, self._gains_t), (2, self._ref_t), (3, self._out_t)):
-            c_fields = []
-            i = 0
-            name, off, size = ctypes.c_char_p(), ctypes.c_size_t(), ctypes.c_size_t()
-            while self.lib.ifpc_layout(which, i, ctypes.byref(name), ctypes.byref(off), ctypes.byref(size)) == 0:
-                c_fields.append((name.value.decode(), off.value, size.value))
-                i += 1
-            py_fields = [(n, getattr(T, n).offset, getattr(T, n).size) for n, _ in T._fields_]
-            if c_fields != py_fields or ctypes.sizeof(T) != self.lib.ifpc_sizeof(which):
-                raise RuntimeError(f"ctypes mirror of {T.__name__} differs from the C layout:\n C {c_fields}\n Py {py_fields}")
+    def _write(self, s: _CStruct, vals: dict, what: str, broadcast: bool) -> None:
+        """Every field of a C struct from vals (name -> value): real scalars as float, int scalars as int; vectors
+        broadcast (broadcast=True) or of exactly their length; matrices (ne, nc) or broadcast to it (poses (ne, 4, 4))."""
+        for f in s.layout:
+            x = vals[f.name]
+            if not f.shape:
+                setattr(s.c, f.name, float(x) if f.type == FieldType.REAL else int(x))
+            elif len(f.shape) == 1:
+                s.views[f.name][...] = (np.broadcast_to(np.asarray(x, dtype=float), f.shape) if broadcast
+                                        else self._vec(x, f"{what}.{f.name}", f.shape[0]))
+            elif self.ne:
+                rows = (self.ne, f.shape[1])
+                s.views[f.name][: self.ne] = (np.broadcast_to(np.asarray(x, dtype=float), rows) if broadcast
+                                              else np.asarray(x, dtype=float).reshape(rows))
 
     # -- model / tables ----------------------------------------------------------
     @property
@@ -333,65 +440,50 @@ class Controller:
             self._model = Model(self.folder)
         return self._model
 
-    def _joint_set(self, which: int) -> list[int]:
+    def _joint_set(self, which: JointSet) -> list[int]:
         idx = (ctypes.c_int * self.nj)()
-        n = self.lib.ifpc_joint_set(self._state, which, idx)
+        n = self.lib.ifpc_joint_set(self._state, int(which), idx)
         return list(idx[:n])
 
     @property
     def support_joints(self) -> list[int]:
         """theta indices of the support chain S -> B (eq. 19's theta_RF)."""
-        return self._joint_set(0)
+        return self._joint_set(JointSet.SUPPORT)
 
     @property
     def second_foot_joints(self) -> list[int]:
         """theta indices of the second foot's chain (empty without a second foot)."""
-        return self._joint_set(1)
+        return self._joint_set(JointSet.SECOND_FOOT)
 
     @property
     def posture_joints(self) -> list[int]:
         """theta indices of the joints in no chain (joint-space posture PD)."""
-        return self._joint_set(2)
+        return self._joint_set(JointSet.POSTURE)
 
     # -- gains -------------------------------------------------------------------
     def default_gains(self) -> Gains:
-        g = self._gains_t()
-        self.lib.ifpc_gains_default(ctypes.byref(g))
-        return self._gains_from_c(g)
-
-    def _gains_from_c(self, g) -> Gains:
-        ne = max(self.ne, 1)
-        a = lambda n: np.array(np.ctypeslib.as_array(getattr(g, n)), dtype=float)
-        return Gains(kF_v=a("kF_v"), kF_p=a("kF_p"), kF_i=a("kF_i"),
-                     kP_v=a("kP_v").reshape(ne, self.nt)[: self.ne], kP_p=a("kP_p").reshape(ne, self.nt)[: self.ne],
-                     kJ_v=a("kJ_v"), kJ_p=a("kJ_p"), kC_p=a("kC_p"),
-                     rcond_support=g.rcond_support, rcond_ext=g.rcond_ext, limit_tol=g.limit_tol,
-                     integrate_measured=bool(g.integrate_measured), kL_p=a("kL_p"), limit_band=a("limit_band"),
-                     limit_weight=g.limit_weight, armature=a("armature"), inertia_weighted=bool(g.inertia_weighted))
+        """The C defaults (ifpc_gains_default)."""
+        g = self._scratch_gains
+        self.lib.ifpc_gains_default(ctypes.byref(g.c))
+        return Gains(**self._read(g))
 
     @property
     def gains(self) -> Gains:
         """A copy of the gains in use; assign a Gains to change them."""
-        return self._gains_from_c(self._gains_c)
+        return Gains(**self._read(self._gains_c))
 
     @gains.setter
     def gains(self, g: Gains) -> None:
-        v = self._views["gains"]
         default = None
-        for n in ("kL_p", "limit_band", "limit_weight", "armature", "inertia_weighted"):
-            if getattr(g, n) is None:  # not given (e.g. gains recorded before these fields): the C default
+        for f in fields(g):
+            if getattr(g, f.name) is None:  # not given (e.g. gains recorded before this field): the C default
                 default = default or self.default_gains()
-                g = replace(g, **{n: getattr(default, n)})
-        for n in ("kF_v", "kF_p", "kF_i", "kJ_v", "kJ_p", "kC_p", "kL_p", "limit_band", "armature"):
-            v[n][...] = np.broadcast_to(np.asarray(getattr(g, n), dtype=float), v[n].shape)
-        for n in ("kP_v", "kP_p"):
-            v[n][: self.ne] = np.broadcast_to(np.asarray(getattr(g, n), dtype=float), (self.ne, self.nt))
-        self._gains_c.rcond_support = float(g.rcond_support)
-        self._gains_c.rcond_ext = float(g.rcond_ext)
-        self._gains_c.limit_tol = float(g.limit_tol)
-        self._gains_c.integrate_measured = int(bool(g.integrate_measured))
-        self._gains_c.limit_weight = float(g.limit_weight)
-        self._gains_c.inertia_weighted = int(bool(g.inertia_weighted))
+                g = replace(g, **{f.name: getattr(default, f.name)})
+        vals = {f.name: getattr(g, f.name) for f in fields(g)}
+        for f in self._gains_c.layout:
+            if f.type != FieldType.REAL:
+                vals[f.name] = int(bool(vals[f.name]))
+        self._write(self._gains_c, vals, "gains", broadcast=True)
 
     # -- memory ------------------------------------------------------------------
     def _vec(self, x, what: str, n: int | None = None) -> np.ndarray:
@@ -424,29 +516,14 @@ class Controller:
     def hold_reference(self) -> Reference:
         """A Reference holding the last evaluated state (after reset or a tick): extremities at their
         current pose with zero velocity, zero momentum, iiQ = measured, posture = measured theta."""
-        r = self._ref_t()
-        self.lib.ifpc_ref_hold(self._state, ctypes.byref(r))
-        return self._ref_from_c(r)
-
-    def _ref_from_c(self, r) -> Reference:
-        ne1 = max(self.ne, 1)
-        a = lambda n: np.array(np.ctypeslib.as_array(getattr(r, n)), dtype=float)
-        return Reference(Q=a("Q"), iQ=a("iQ"), iiQ=a("iiQ"),
-                         ext_pose=a("ext_pose").reshape(ne1, 4, 4)[: self.ne],
-                         ext_vel=a("ext_vel").reshape(ne1, self.nt)[: self.ne],
-                         ext_acc=a("ext_acc").reshape(ne1, self.nt)[: self.ne],
-                         posture=a("posture"), phase=Phase(r.phase))
+        r = self._scratch_ref
+        self.lib.ifpc_ref_hold(self._state, ctypes.byref(r.c))
+        return Reference(**self._read(r))
 
     def _fill_ref(self, ref: Reference, phase) -> None:
-        v = self._views["ref"]
-        self._ref_c.phase = _phase(ref.phase if phase is None else phase)
-        for n in ("Q", "iQ", "iiQ"):
-            v[n][...] = self._vec(getattr(ref, n), f"ref.{n}", self.nt)
-        v["posture"][...] = self._vec(ref.posture, "ref.posture")
-        if self.ne:
-            v["ext_pose"][: self.ne] = np.asarray(ref.ext_pose, dtype=float).reshape(self.ne, 16)
-            v["ext_vel"][: self.ne] = np.asarray(ref.ext_vel, dtype=float).reshape(self.ne, self.nt)
-            v["ext_acc"][: self.ne] = np.asarray(ref.ext_acc, dtype=float).reshape(self.ne, self.nt)
+        vals = {f.name: getattr(ref, f.name) for f in fields(ref)}
+        vals["phase"] = _phase(ref.phase if phase is None else phase)
+        self._write(self._ref_c, vals, "ref", broadcast=False)
 
     # -- tick --------------------------------------------------------------------
     def tick(self, theta, dtheta, ref: Reference, base_pose=None, phase=None) -> TickResult:
@@ -463,18 +540,6 @@ class Controller:
         bp = None
         if base_pose is not None:
             bp = np.ascontiguousarray(base_pose, dtype=self._dtype).reshape(16)
-        self.lib.ifpc_tick(self._state, ctypes.byref(self._gains_c), self._ptr(t), self._ptr(d),
-                           None if bp is None else self._ptr(bp), ctypes.byref(self._ref_c), ctypes.byref(self._out_c))
-        o, v = self._out_c, self._views["out"]
-        c = lambda n: np.array(v[n], dtype=float)
-        ne1 = max(self.ne, 1)
-        return TickResult(status=Status(o.status), flags=Flag(o.flags),
-                          theta_ref=c("theta_ref"), dtheta_ref=c("dtheta_ref"), ddtheta_ref=c("ddtheta_ref"), tau=c("tau"),
-                          uF=c("uF"), wrench=c("wrench"), wrench_pred=c("wrench_pred"),
-                          iQ=c("iQ"), iiQ=c("iiQ"), iiiQ_err=c("iiiQ_err"),
-                          ext_err=c("ext_err").reshape(ne1, self.nt)[: self.ne],
-                          closure_vel=c("closure_vel"), base_err=c("base_err"),
-                          rcond_support=o.rcond_support, rcond_ext=o.rcond_ext)
-
-    def status_str(self, status: int) -> str:
-        return self.lib.ifpc_status_str(int(status)).decode()
+        self.lib.ifpc_tick(self._state, ctypes.byref(self._gains_c.c), self._ptr(t), self._ptr(d),
+                           None if bp is None else self._ptr(bp), ctypes.byref(self._ref_c.c), ctypes.byref(self._out_c.c))
+        return TickResult(**self._read(self._out_c))

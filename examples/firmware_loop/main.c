@@ -40,24 +40,33 @@
 #define TRACE_MAGIC "IFPCTRC2"
 #define TRACE_HEADER 64
 
-/* The gains block of a trace: every field of ifpc_gains_t in struct order, as doubles (ints too). */
+/* The gains block of a trace: every field of ifpc_gains_t in struct order, as doubles (ints too), from the
+   struct's own field list (IFPC_GAINS_FIELDS in ifpc.h); a matrix field has one row per extremity, NE rows in the trace. */
 typedef struct {
     size_t offset; /* in ifpc_gains_t */
-    int n;         /* values in the trace (kP_v, kP_p: NE rows of NT) */
+    int n;         /* values in the trace */
     int is_int;    /* 1: an int field */
 } gains_field_t;
-#define GF(f, n, is_int) { offsetof(ifpc_gains_t, f), n, is_int }
-static const gains_field_t gains_fields[] = {
-    GF(kF_v, IFPC_NT, 0), GF(kF_p, IFPC_NT, 0), GF(kF_i, IFPC_NT, 0),
-    GF(kP_v, IFPC_NE * IFPC_NT, 0), GF(kP_p, IFPC_NE * IFPC_NT, 0),
-    GF(kJ_v, IFPC_NJ, 0), GF(kJ_p, IFPC_NJ, 0), GF(kC_p, IFPC_NT, 0),
-    GF(rcond_support, 1, 0), GF(rcond_ext, 1, 0), GF(limit_tol, 1, 0), GF(integrate_measured, 1, 1),
-    GF(kL_p, IFPC_NJ, 0), GF(limit_band, IFPC_NJ, 0), GF(limit_weight, 1, 0), GF(armature, IFPC_NJ, 0),
-    GF(inertia_weighted, 1, 1),
-};
+/* 1 for an int field, by its element type. */
+#define GF_IS_INT_ifpc_real 0
+#define GF_IS_INT_int 1
+/* The row of field `name` with n values in the trace. */
+#define GF_ROW(type, name, n) {offsetof(ifpc_gains_t, name), n, GF_IS_INT_##type},
+#define GF_SCALAR(type, name) GF_ROW(type, name, 1)
+#define GF_VECTOR(type, name, n) GF_ROW(type, name, n)
+#define GF_MATRIX(type, name, nr, nc) GF_ROW(type, name, IFPC_NE * (nc))
+static const gains_field_t gains_fields[] = {IFPC_GAINS_FIELDS(GF_SCALAR, GF_VECTOR, GF_MATRIX)};
 #define N_GAINS_FIELDS (sizeof gains_fields / sizeof gains_fields[0])
+/* Every matrix of ifpc_gains_t has one row per extremity (a negative array size stops the build otherwise). */
+#define GF_NONE_SCALAR(type, name)
+#define GF_NONE_VECTOR(type, name, n)
+#define GF_CHECK_MATRIX(type, name, nr, nc) typedef char gf_check_rows_##name[(nr) == IFPC_NE1 ? 1 : -1];
+IFPC_GAINS_FIELDS(GF_NONE_SCALAR, GF_NONE_VECTOR, GF_CHECK_MATRIX)
 /* Doubles of the trace's gains block. */
-#define GAINS_SIZE (3 * IFPC_NT + 2 * IFPC_NE * IFPC_NT + 5 * IFPC_NJ + IFPC_NT + 6)
+#define GF_COUNT_SCALAR(type, name) +1
+#define GF_COUNT_VECTOR(type, name, n) +(n)
+#define GF_COUNT_MATRIX(type, name, nr, nc) +IFPC_NE * (nc)
+#define GAINS_SIZE (0 IFPC_GAINS_FIELDS(GF_COUNT_SCALAR, GF_COUNT_VECTOR, GF_COUNT_MATRIX))
 
 static ifpc_state_t state;
 static ifpc_gains_t gains;

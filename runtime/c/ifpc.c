@@ -329,14 +329,20 @@ void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref)
 
 /* -- tick --------------------------------------------------------------------- */
 
-/* On an error: the last valid references, the status, nothing else. */
-static int fail(const ifpc_state_t *st, ifpc_out_t *out, int status)
+/* Sets every byte of out to 0. */
+static void clear_out(ifpc_out_t *out)
 {
-    int j;
     char *p = (char *)out;
     size_t i;
     for (i = 0; i < sizeof *out; ++i)
         p[i] = 0;
+}
+
+/* On an error: the last valid references, the status, nothing else. */
+static int fail(const ifpc_state_t *st, ifpc_out_t *out, int status)
+{
+    int j;
+    clear_out(out);
     if (st && st->magic == IFPC_MAGIC && st->ready) {
         for (j = 0; j < NJ; ++j) {
             out->theta_ref[j] = st->theta_ref[j];
@@ -473,225 +479,276 @@ static void closure_matrix(const ifpc_terms_t *t, int f, ifpc_real *c)
 #endif
 }
 
-int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, const ifpc_real *dtheta,
-              const ifpc_real *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out)
-{
-    const ifpc_terms_t *t;
-    ifpc_real dt, int_h[NT], iiq[NT], iii[NT], uf[NT], rhs[NT];
-    ifpc_real dd[NJ], contact[16] = {0};
-    const ifpc_real *th0, *dth0;
-    int j, r, k, e, ph, switched, status = IFPC_OK;
-    unsigned flags = 0;
-    ifpc_la_info_t info;
+/* The values the stages of one tick hand on to each other (on ifpc_tick's stack). */
+typedef struct {
+    const ifpc_terms_t *t;       /* model terms at the measured state (st->terms) */
+    ifpc_real dt;                /* control period, s */
+    int ph;                      /* ifpc_phase_t of this tick */
+    int switched;                /* 1 if the phase changed on this tick */
+    unsigned flags;              /* IFPC_FLAG_* bits so far */
+    const ifpc_real *th0, *dth0; /* start of the integration [NJ]: the previous references or the measured state */
+    ifpc_real int_h[NT];         /* integral of the measured h_S since reset, up to this tick */
+    ifpc_real iiq[NT];           /* measured eq. 5 term */
+    ifpc_real iii[NT];           /* integral of iiQ_ref - iiQ since reset, up to this tick */
+    ifpc_real uf[NT];            /* commanded inertial wrench, eq. 20 */
+    ifpc_real dd[NJ];            /* joint accelerations of this tick, filled stage by stage */
+    ifpc_real contact[16];       /* double support: pose in S of the second foot when double support began */
+} tick_t;
 
-    if (!out)
-        return IFPC_BAD_ARG;
-    if (!st || !g || !theta || !dtheta || !ref)
-        return fail(0, out, IFPC_BAD_ARG);
+/* Checks the state, gains, phase and inputs of a tick (pointers not NULL): returns IFPC_OK, IFPC_NOT_READY, IFPC_BAD_ARG, IFPC_BAD_INPUT or IFPC_OUT_OF_LIMITS. */
+static int tick_check(const ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, const ifpc_real *dtheta,
+                      const ifpc_real *base_pose, const ifpc_ref_t *ref)
+{
+    int e, j;
     if (st->magic != IFPC_MAGIC || !st->ready)
-        return fail(st, out, IFPC_NOT_READY);
+        return IFPC_NOT_READY;
     if (!gains_ok(g) || (ref->phase != IFPC_SINGLE && ref->phase != IFPC_DOUBLE) ||
         (ref->phase == IFPC_DOUBLE && st->second_foot < 0))
-        return fail(st, out, IFPC_BAD_ARG);
-
-    /* -- inputs ---------------------------------------------------------------- */
+        return IFPC_BAD_ARG;
     if (!all_finite(NJ, theta) || !all_finite(NJ, dtheta) || (base_pose && !all_finite(16, base_pose)) ||
         !all_finite(NT, ref->Q) || !all_finite(NT, ref->iQ) || !all_finite(NT, ref->iiQ) || !all_finite(NJ, ref->posture))
-        return fail(st, out, IFPC_BAD_INPUT);
+        return IFPC_BAD_INPUT;
     if (base_pose && !is_rigid(base_pose))
-        return fail(st, out, IFPC_BAD_INPUT);
+        return IFPC_BAD_INPUT;
     for (e = 0; e < NE; ++e) {
         if (ref->phase == IFPC_DOUBLE && e == st->second_foot)
             continue; /* the second foot follows the closure: its reference is not read */
         if (!all_finite(16, ref->ext_pose[e]) || !all_finite(NT, ref->ext_vel[e]) || !all_finite(NT, ref->ext_acc[e]) ||
             !is_rigid(ref->ext_pose[e]))
-            return fail(st, out, IFPC_BAD_INPUT);
+            return IFPC_BAD_INPUT;
     }
     for (j = 0; j < NJ; ++j)
         if (theta[j] < theta_min[j] - g->limit_tol || theta[j] > theta_max[j] + g->limit_tol)
-            return fail(st, out, IFPC_OUT_OF_LIMITS);
+            return IFPC_OUT_OF_LIMITS;
+    return IFPC_OK;
+}
 
+/* Evaluates the model terms of eqs. 13-15 at the measured state and starts the tick (out cleared, phase, integration start); returns IFPC_OK or IFPC_NUMERIC. */
+static int tick_begin(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, const ifpc_real *dtheta,
+                      const ifpc_ref_t *ref, tick_t *tk, ifpc_out_t *out)
+{
+    int j;
     if (IFPC_TERMS(theta, dtheta, &st->terms) != 0)
-        return fail(st, out, IFPC_NUMERIC);
-    t = &st->terms;
-    dt = st->dt;
-    ph = ref->phase;
-    switched = ph != st->phase;
-    {
-        char *p = (char *)out;
-        size_t i;
-        for (i = 0; i < sizeof *out; ++i)
-            p[i] = 0;
-    }
-    out->rcond_ext = IFPC_C(1.0);
-
-    /* -- eq. 20: PID on the inertial forces ------------------------------------ */
-    for (r = 0; r < NT; ++r)
-        int_h[r] = st->int_h[r] + IFPC_C(0.5) * dt * (st->h_prev[r] + t->momentum[r]);
-    measured_iiq(t, int_h, iiq);
-    for (r = 0; r < NT; ++r) {
-        ifpc_real e2 = ref->iiQ[r] - iiq[r];
-        iii[r] = st->iii_err[r] + dt * e2;
-        uf[r] = ref->Q[r] + g->kF_v[r] * (ref->iQ[r] - t->momentum[r]) + g->kF_p[r] * e2 + g->kF_i[r] * iii[r];
-    }
-
+        return IFPC_NUMERIC;
+    tk->t = &st->terms;
+    tk->dt = st->dt;
+    tk->ph = ref->phase;
+    tk->switched = tk->ph != st->phase;
+    tk->flags = 0;
+    tk->th0 = g->integrate_measured ? theta : st->theta_ref;
+    tk->dth0 = g->integrate_measured ? dtheta : st->dtheta_ref;
     for (j = 0; j < NJ; ++j)
-        dd[j] = IFPC_C(0.0);
-    th0 = g->integrate_measured ? theta : st->theta_ref;
-    dth0 = g->integrate_measured ? dtheta : st->dtheta_ref;
+        tk->dd[j] = IFPC_C(0.0);
+    for (j = 0; j < 16; ++j)
+        tk->contact[j] = IFPC_C(0.0);
+    clear_out(out);
+    out->rcond_ext = IFPC_C(1.0);
+    return IFPC_OK;
+}
 
-    /* -- joints in no chain: posture PD ---------------------------------------- */
+/* eq. 20, the PID on the inertial forces: uF = Q_ref + kF_v (iQ_ref - iQ) + kF_p (iiQ_ref - iiQ) + kF_i int (iiQ_ref - iiQ) dt, iiQ from eq. 5 with the trapezoidal integral of h_S. */
+static void tick_force_pid(const ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, tick_t *tk)
+{
+    const ifpc_terms_t *t = tk->t;
+    const ifpc_real dt = tk->dt;
+    int r;
+    for (r = 0; r < NT; ++r)
+        tk->int_h[r] = st->int_h[r] + IFPC_C(0.5) * dt * (st->h_prev[r] + t->momentum[r]);
+    measured_iiq(t, tk->int_h, tk->iiq);
+    for (r = 0; r < NT; ++r) {
+        ifpc_real e2 = ref->iiQ[r] - tk->iiq[r];
+        tk->iii[r] = st->iii_err[r] + dt * e2;
+        tk->uf[r] = ref->Q[r] + g->kF_v[r] * (ref->iQ[r] - t->momentum[r]) + g->kF_p[r] * e2 + g->kF_i[r] * tk->iii[r];
+    }
+}
+
+/* The joints in no chain (outside eqs. 16 and 19): the joint-space PD to the posture, posture_acc. */
+static void tick_posture(const ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta,
+                         const ifpc_real *dtheta, tick_t *tk)
+{
+    int k;
     for (k = 0; k < st->n_posture; ++k) {
-        j = st->posture[k];
-        dd[j] = posture_acc(g, ref, theta, dtheta, j);
+        int j = st->posture[k];
+        tk->dd[j] = posture_acc(g, ref, theta, dtheta, j);
     }
+}
 
+/* eqs. 16-17, the free extremities: J ddtheta = uP - J' dtheta, by groups of chains sharing joints solved together over the union of their joints (see ifpc_gains_t for the redundancy); returns IFPC_OK or IFPC_NUMERIC. */
+static int tick_extremities(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta,
+                            const ifpc_real *dtheta, tick_t *tk, ifpc_out_t *out)
+{
 #if NE > 0
-    /* -- free extremities, eqs. 16-17, by groups of chains sharing joints ------- */
-    {
-        int gi, metric;
-        ifpc_real sc[NJ]; /* column scales of the weighted inverse */
-        for (gi = 0; gi < st->n_groups[ph]; ++gi) {
-            int ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT, c;
-            const int *joints = st->group_joints[ph][gi];
-            ifpc_real *a = st->a, *b = st->b, *x = st->x;
-            for (k = 0; k < ne; ++k) {
-                e = st->group_ext[ph][gi][k];
-                ext_task(st, g, ref, dtheta, e, joints, n, a + k * NT * n, b + k * NT, out->ext_err[e]);
+    const ifpc_terms_t *t = tk->t;
+    ifpc_real *dd = tk->dd;
+    ifpc_real sc[NJ]; /* column scales of the weighted inverse */
+    int ph = tk->ph, gi, metric, k, e, r;
+    ifpc_la_info_t info;
+    for (gi = 0; gi < st->n_groups[ph]; ++gi) {
+        int ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT, c;
+        const int *joints = st->group_joints[ph][gi];
+        ifpc_real *a = st->a, *b = st->b, *x = st->x;
+        for (k = 0; k < ne; ++k) {
+            e = st->group_ext[ph][gi][k];
+            ext_task(st, g, ref, dtheta, e, joints, n, a + k * NT * n, b + k * NT, out->ext_err[e]);
+        }
+        /* Of all the solutions of J ddtheta = b, the one closest to dd0 (the posture PD plus the
+           joint-limit push) in the metric W = S^-1 M S^-1 (see ifpc_gains_t):
+             ddtheta = dd0 + S L^-T (J S L^-T)# (b - J dd0),  M = L L^T (M = I: L = I).
+           Joints deep in a limit band (small S) and heavy joints keep their dd0. */
+        for (c = 0; c < n; ++c)
+            dd[joints[c]] = posture_acc(g, ref, theta, dtheta, joints[c]) + limit_acc(g, ref, theta, joints[c], &sc[c]);
+        metric = g->inertia_weighted && n > m;
+        if (metric) {
+            int i;
+            for (i = 0; i < n; ++i)
+                for (c = 0; c < n; ++c)
+                    st->chol[i * n + c] = t->mass_matrix[joints[i] * NJ + joints[c]] + (i == c ? g->armature[joints[i]] : IFPC_C(0.0));
+            metric = !ifpc_la_chol(n, st->chol); /* D11 is positive definite: the plain metric otherwise */
+        }
+        for (r = 0; r < m; ++r) {
+            ifpc_real s = IFPC_C(0.0);
+            for (c = 0; c < n; ++c) {
+                s += a[r * n + c] * dd[joints[c]];
+                a[r * n + c] *= sc[c];
             }
-            /* Of all the solutions of J ddtheta = b, the one closest to dd0 (the posture PD plus the
-               joint-limit push) in the metric W = S^-1 M S^-1 (see ifpc_gains_t):
-                 ddtheta = dd0 + S L^-T (J S L^-T)# (b - J dd0),  M = L L^T (M = I: L = I).
-               Joints deep in a limit band (small S) and heavy joints keep their dd0. */
-            for (c = 0; c < n; ++c)
-                dd[joints[c]] = posture_acc(g, ref, theta, dtheta, joints[c]) + limit_acc(g, ref, theta, joints[c], &sc[c]);
-            metric = g->inertia_weighted && n > m;
-            if (metric) {
-                int i;
-                for (i = 0; i < n; ++i)
-                    for (c = 0; c < n; ++c)
-                        st->chol[i * n + c] = t->mass_matrix[joints[i] * NJ + joints[c]] + (i == c ? g->armature[joints[i]] : IFPC_C(0.0));
-                metric = !ifpc_la_chol(n, st->chol); /* D11 is positive definite: the plain metric otherwise */
-            }
-            for (r = 0; r < m; ++r) {
-                ifpc_real s = IFPC_C(0.0);
-                for (c = 0; c < n; ++c) {
-                    s += a[r * n + c] * dd[joints[c]];
-                    a[r * n + c] *= sc[c];
-                }
-                b[r] -= s;
-                if (metric)
-                    ifpc_la_chol_solve_l(n, st->chol, a + r * n, 0); /* row r of J S L^-T */
-            }
-            if (ifpc_la_solve_damped(m, n, a, b, x, g->rcond_ext, st->work, st->iwork, &info))
-                return fail(st, out, IFPC_NUMERIC);
-            if (info.damped)
-                flags |= IFPC_FLAG_EXT_DAMPED;
-            if (info.rcond < out->rcond_ext)
-                out->rcond_ext = info.rcond;
+            b[r] -= s;
             if (metric)
-                ifpc_la_chol_solve_l(n, st->chol, x, 1);
-            for (c = 0; c < n; ++c)
-                dd[joints[c]] += sc[c] * x[c];
+                ifpc_la_chol_solve_l(n, st->chol, a + r * n, 0); /* row r of J S L^-T */
         }
+        if (ifpc_la_solve_damped(m, n, a, b, x, g->rcond_ext, st->work, st->iwork, &info))
+            return IFPC_NUMERIC;
+        if (info.damped)
+            tk->flags |= IFPC_FLAG_EXT_DAMPED;
+        if (info.rcond < out->rcond_ext)
+            out->rcond_ext = info.rcond;
+        if (metric)
+            ifpc_la_chol_solve_l(n, st->chol, x, 1);
+        for (c = 0; c < n; ++c)
+            dd[joints[c]] += sc[c] * x[c];
     }
+#else
+    (void)st;
+    (void)g;
+    (void)ref;
+    (void)theta;
+    (void)dtheta;
+    (void)tk;
+    (void)out;
 #endif
+    return IFPC_OK;
+}
 
-    /* -- eq. 19: the support leg (and, in double support, the second foot's chain) -- */
-    {
-        ifpc_real *a = st->a, *x = st->x;
-        int ns = st->n_support, nf = ph == IFPC_DOUBLE ? st->n_foot : 0, n = ns + nf, m, c;
-        /* rhs = uF - vC2 - sum over the other joints of D21_i ddtheta_i */
-        for (r = 0; r < NT; ++r) {
-            ifpc_real s = uf[r] - t->vc2[r];
-            for (j = 0; j < NJ; ++j)
-                s -= t->d21[r * NJ + j] * dd[j];
-            rhs[r] = s;
-        }
-        m = ph == IFPC_DOUBLE ? 2 * NT : NT;
-        for (r = 0; r < NT; ++r) {
-            for (c = 0; c < ns; ++c)
-                a[r * n + c] = t->d21[r * NJ + st->support[c]];
-            for (c = 0; c < nf; ++c)
-                a[r * n + ns + c] = t->d21[r * NJ + st->foot[c]];
-            st->b[r] = rhs[r];
-        }
 #if NE > 0
-        if (ph == IFPC_DOUBLE) {
-            /* closure: C (dtheta_0 + dt ddtheta) = v_corr, rows scaled by m_T to match D21's units */
-            ifpc_real *cm = st->work; /* NT x NJ, consumed before the solve below reuses work */
-            ifpc_real foot_s[16], e6[6], vc[6], cd0;
-            const ifpc_real w = IFPC_MASS;
-            int f = st->second_foot;
-            closure_matrix(t, f, cm);
-            pose_mul(t->base_pose, t->ext_pose[f], foot_s);
-            for (k = 0; k < 16; ++k)
-                contact[k] = switched ? foot_s[k] : st->foot_contact[k];
-            /* drift correction: twist towards the contact pose, S axes, then rotated to B axes */
-            pose_error(contact, foot_s, e6);
-            for (k = 0; k < 6; ++k)
-                vc[k] = IFPC_C(0.0);
-            for (r = 0; r < NT; ++r)
-                vc[rows6[r]] = g->kC_p[r] * e6[rows6[r]];
-            for (k = 0; k < 3; ++k) {
-                int i;
-                e6[k] = e6[k + 3] = IFPC_C(0.0);
-                for (i = 0; i < 3; ++i) {
-                    e6[k] += t->base_pose[i * 4 + k] * vc[i];
-                    e6[k + 3] += t->base_pose[i * 4 + k] * vc[i + 3];
-                }
-            }
-            for (r = 0; r < NT; ++r) {
-                cd0 = IFPC_C(0.0);
-                for (c = 0; c < ns; ++c) {
-                    a[(NT + r) * n + c] = w * cm[r * NJ + st->support[c]];
-                    cd0 += cm[r * NJ + st->support[c]] * dth0[st->support[c]];
-                }
-                for (c = 0; c < nf; ++c) {
-                    a[(NT + r) * n + ns + c] = w * cm[r * NJ + st->foot[c]];
-                    cd0 += cm[r * NJ + st->foot[c]] * dth0[st->foot[c]];
-                }
-                st->b[NT + r] = w * (e6[rows6[r]] - cd0) / dt;
-            }
+/* Section 3.3, the closed chain in double support: rows NT..2NT-1 of the support system (n columns, st->a and st->b), C (dtheta_0 + dt ddtheta) = v_corr for the second foot's twist in S, scaled by m_T to match D21's units; v_corr is the drift correction kC_p towards the contact pose, which it records in tk->contact. */
+static void tick_closure_rows(ifpc_state_t *st, const ifpc_gains_t *g, tick_t *tk, int n)
+{
+    const ifpc_terms_t *t = tk->t;
+    ifpc_real *a = st->a;
+    ifpc_real *cm = st->work; /* NT x NJ, consumed before the support solve reuses work */
+    ifpc_real foot_s[16], e6[6], vc[6], cd0;
+    const ifpc_real w = IFPC_MASS;
+    int f = st->second_foot, ns = st->n_support, nf = st->n_foot, r, c, k;
+    closure_matrix(t, f, cm);
+    pose_mul(t->base_pose, t->ext_pose[f], foot_s);
+    for (k = 0; k < 16; ++k)
+        tk->contact[k] = tk->switched ? foot_s[k] : st->foot_contact[k];
+    /* drift correction: twist towards the contact pose, S axes, then rotated to B axes */
+    pose_error(tk->contact, foot_s, e6);
+    for (k = 0; k < 6; ++k)
+        vc[k] = IFPC_C(0.0);
+    for (r = 0; r < NT; ++r)
+        vc[rows6[r]] = g->kC_p[r] * e6[rows6[r]];
+    for (k = 0; k < 3; ++k) {
+        int i;
+        e6[k] = e6[k + 3] = IFPC_C(0.0);
+        for (i = 0; i < 3; ++i) {
+            e6[k] += t->base_pose[i * 4 + k] * vc[i];
+            e6[k + 3] += t->base_pose[i * 4 + k] * vc[i + 3];
         }
-#endif
-        if (ifpc_la_solve_damped(m, n, a, st->b, x, g->rcond_support, st->work, st->iwork, &info))
-            return fail(st, out, IFPC_NUMERIC);
-        out->rcond_support = info.rcond;
-        if (info.damped) {
-            flags |= IFPC_FLAG_SUPPORT_DAMPED;
-            status = IFPC_DAMPED;
-        }
-        for (c = 0; c < ns; ++c)
-            dd[st->support[c]] = x[c];
-        for (c = 0; c < nf; ++c)
-            dd[st->foot[c]] = x[ns + c];
     }
+    for (r = 0; r < NT; ++r) {
+        cd0 = IFPC_C(0.0);
+        for (c = 0; c < ns; ++c) {
+            a[(NT + r) * n + c] = w * cm[r * NJ + st->support[c]];
+            cd0 += cm[r * NJ + st->support[c]] * tk->dth0[st->support[c]];
+        }
+        for (c = 0; c < nf; ++c) {
+            a[(NT + r) * n + ns + c] = w * cm[r * NJ + st->foot[c]];
+            cd0 += cm[r * NJ + st->foot[c]] * tk->dth0[st->foot[c]];
+        }
+        st->b[NT + r] = w * (e6[rows6[r]] - cd0) / tk->dt;
+    }
+}
+#endif
 
-    /* -- integration, torques, wrenches ---------------------------------------- */
+/* eq. 19, the support leg S -> B: D21_RF ddtheta_RF = uF - vC2 - sum_i D21_i ddtheta_i, solved with the second foot's chain and the closure rows in double support; returns IFPC_OK, IFPC_DAMPED or IFPC_NUMERIC. */
+static int tick_support(ifpc_state_t *st, const ifpc_gains_t *g, tick_t *tk, ifpc_out_t *out)
+{
+    const ifpc_terms_t *t = tk->t;
+    ifpc_real *a = st->a, *x = st->x;
+    int ns = st->n_support, nf = tk->ph == IFPC_DOUBLE ? st->n_foot : 0, n = ns + nf, m, r, j, c, status = IFPC_OK;
+    ifpc_la_info_t info;
+    /* rhs = uF - vC2 - sum over the other joints of D21_i ddtheta_i */
+    for (r = 0; r < NT; ++r) {
+        ifpc_real s = tk->uf[r] - t->vc2[r];
+        for (j = 0; j < NJ; ++j)
+            s -= t->d21[r * NJ + j] * tk->dd[j];
+        st->b[r] = s;
+    }
+    m = tk->ph == IFPC_DOUBLE ? 2 * NT : NT;
+    for (r = 0; r < NT; ++r) {
+        for (c = 0; c < ns; ++c)
+            a[r * n + c] = t->d21[r * NJ + st->support[c]];
+        for (c = 0; c < nf; ++c)
+            a[r * n + ns + c] = t->d21[r * NJ + st->foot[c]];
+    }
+#if NE > 0
+    if (tk->ph == IFPC_DOUBLE)
+        tick_closure_rows(st, g, tk, n);
+#endif
+    if (ifpc_la_solve_damped(m, n, a, st->b, x, g->rcond_support, st->work, st->iwork, &info))
+        return IFPC_NUMERIC;
+    out->rcond_support = info.rcond;
+    if (info.damped) {
+        tk->flags |= IFPC_FLAG_SUPPORT_DAMPED;
+        status = IFPC_DAMPED;
+    }
+    for (c = 0; c < ns; ++c)
+        tk->dd[st->support[c]] = x[c];
+    for (c = 0; c < nf; ++c)
+        tk->dd[st->foot[c]] = x[ns + c];
+    return status;
+}
+
+/* Section 4's integration (semi-implicit Euler) of the accelerations into the references, the torques of eq. 13, the wrenches (eq. 20's uF + g2 and eq. 15's prediction), the closure velocity and the base pose error; returns IFPC_OK, or IFPC_NUMERIC for a non-finite output. */
+static int tick_integrate(ifpc_state_t *st, const ifpc_real *base_pose, tick_t *tk, ifpc_out_t *out)
+{
+    const ifpc_terms_t *t = tk->t;
+    const ifpc_real dt = tk->dt, *dd = tk->dd;
+    int j, k, r;
     for (j = 0; j < NJ; ++j) {
         ifpc_real s = t->bias[j] + t->gravity[j];
         for (k = 0; k < NJ; ++k)
             s += t->mass_matrix[j * NJ + k] * dd[k];
         out->tau[j] = s;
         out->ddtheta_ref[j] = dd[j];
-        out->dtheta_ref[j] = dth0[j] + dt * dd[j];
-        out->theta_ref[j] = th0[j] + dt * out->dtheta_ref[j];
+        out->dtheta_ref[j] = tk->dth0[j] + dt * dd[j];
+        out->theta_ref[j] = tk->th0[j] + dt * out->dtheta_ref[j];
         if (out->theta_ref[j] < theta_min[j] || out->theta_ref[j] > theta_max[j])
-            flags |= IFPC_FLAG_REF_LIMIT;
+            tk->flags |= IFPC_FLAG_REF_LIMIT;
     }
     for (r = 0; r < NT; ++r) {
         ifpc_real s = t->vc2[r] + t->g2[r];
         for (j = 0; j < NJ; ++j)
             s += t->d21[r * NJ + j] * dd[j];
-        out->uF[r] = uf[r];
-        out->wrench[r] = uf[r] + t->g2[r];
+        out->uF[r] = tk->uf[r];
+        out->wrench[r] = tk->uf[r] + t->g2[r];
         out->wrench_pred[r] = s;
         out->iQ[r] = t->momentum[r];
-        out->iiQ[r] = iiq[r];
-        out->iiiQ_err[r] = iii[r];
+        out->iiQ[r] = tk->iiq[r];
+        out->iiiQ_err[r] = tk->iii[r];
     }
-    if (ph == IFPC_DOUBLE) {
+    if (tk->ph == IFPC_DOUBLE) {
         closure_matrix(t, st->second_foot, st->a);
         ifpc_la_gemv(NT, NJ, st->a, out->dtheta_ref, out->closure_vel);
     }
@@ -701,13 +758,18 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, c
         for (r = 0; r < NT; ++r)
             out->base_err[r] = e6[rows6[r]];
     }
-    if (switched)
-        flags |= IFPC_FLAG_PHASE_SWITCH;
+    if (tk->switched)
+        tk->flags |= IFPC_FLAG_PHASE_SWITCH;
     if (!all_finite(NJ, out->ddtheta_ref) || !all_finite(NJ, out->theta_ref) || !all_finite(NJ, out->dtheta_ref) ||
         !all_finite(NJ, out->tau) || !all_finite(NT, out->wrench_pred))
-        return fail(st, out, IFPC_NUMERIC);
+        return IFPC_NUMERIC;
+    return IFPC_OK;
+}
 
-    /* -- commit the memory ------------------------------------------------------ */
+/* Commits the memory of a successful tick: the references, the integrals of eqs. 5 and 20, the contact pose and the phase. */
+static void tick_commit(ifpc_state_t *st, const ifpc_real *theta, const tick_t *tk, const ifpc_out_t *out)
+{
+    int j, r, k;
     for (j = 0; j < NJ; ++j) {
         st->theta_meas[j] = theta[j];
         st->theta_ref[j] = out->theta_ref[j];
@@ -716,32 +778,58 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, c
         st->tau[j] = out->tau[j];
     }
     for (r = 0; r < NT; ++r) {
-        st->h_prev[r] = t->momentum[r];
-        st->int_h[r] = int_h[r];
-        st->iii_err[r] = iii[r];
+        st->h_prev[r] = tk->t->momentum[r];
+        st->int_h[r] = tk->int_h[r];
+        st->iii_err[r] = tk->iii[r];
     }
-    if (ph == IFPC_DOUBLE)
+    if (tk->ph == IFPC_DOUBLE)
         for (k = 0; k < 16; ++k)
-            st->foot_contact[k] = contact[k];
-    st->phase = ph;
+            st->foot_contact[k] = tk->contact[k];
+    st->phase = tk->ph;
     st->ticks++;
-    out->flags = flags;
+}
+
+int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, const ifpc_real *dtheta,
+              const ifpc_real *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out)
+{
+    tick_t tk;
+    int status;
+    if (!out)
+        return IFPC_BAD_ARG;
+    if (!st || !g || !theta || !dtheta || !ref)
+        return fail(0, out, IFPC_BAD_ARG);
+    status = tick_check(st, g, theta, dtheta, base_pose, ref);
+    if (status == IFPC_OK)
+        status = tick_begin(st, g, theta, dtheta, ref, &tk, out);
+    if (status != IFPC_OK)
+        return fail(st, out, status);
+    tick_force_pid(st, g, ref, &tk);                                   /* eq. 20 */
+    tick_posture(st, g, ref, theta, dtheta, &tk);
+    status = tick_extremities(st, g, ref, theta, dtheta, &tk, out);    /* eqs. 16-17 */
+    if (status == IFPC_OK)
+        status = tick_support(st, g, &tk, out);                        /* eq. 19 */
+    if (status >= 0 && tick_integrate(st, base_pose, &tk, out) != IFPC_OK)
+        status = IFPC_NUMERIC;
+    if (status < 0)
+        return fail(st, out, status);
+    tick_commit(st, theta, &tk, out);
+    out->flags = tk.flags;
     out->status = status;
     return status;
 }
 
 /* -- introspection ------------------------------------------------------------- */
 
-int ifpc_joint_set(const ifpc_state_t *st, int which, int *idx)
+int ifpc_joint_set(const ifpc_state_t *st, ifpc_joint_set_t which, int *idx)
 {
     const int *src;
     int n, j;
     if (!st || !idx || st->magic != IFPC_MAGIC)
         return -1;
     switch (which) {
-    case 0: src = st->support; n = st->n_support; break;
-    case 1: src = st->foot; n = st->n_foot; break;
-    case 2: src = st->posture; n = st->n_posture; break;
+    case IFPC_JOINT_SET_SUPPORT: src = st->support; n = st->n_support; break;
+    case IFPC_JOINT_SET_SECOND_FOOT: src = st->foot; n = st->n_foot; break;
+    case IFPC_JOINT_SET_POSTURE: src = st->posture; n = st->n_posture; break;
     default: return -1;
     }
     for (j = 0; j < n; ++j)
@@ -764,76 +852,86 @@ const char *ifpc_status_str(int status)
     }
 }
 
-size_t ifpc_sizeof(int which)
+size_t ifpc_sizeof(ifpc_struct_t which)
 {
     switch (which) {
-    case 0: return sizeof(ifpc_state_t);
-    case 1: return sizeof(ifpc_gains_t);
-    case 2: return sizeof(ifpc_ref_t);
-    case 3: return sizeof(ifpc_out_t);
+    case IFPC_STRUCT_STATE: return sizeof(ifpc_state_t);
+    case IFPC_STRUCT_GAINS: return sizeof(ifpc_gains_t);
+    case IFPC_STRUCT_REF: return sizeof(ifpc_ref_t);
+    case IFPC_STRUCT_OUT: return sizeof(ifpc_out_t);
     default: return 0;
     }
 }
 
-/* One row of a layout table. */
+/* One row of a layout table: a field of a public struct. */
 typedef struct {
-    const char *name;
-    size_t offset, size;
+    const char *name; /* field name */
+    size_t offset;    /* byte offset in the struct */
+    size_t size;      /* byte size */
+    int type;         /* ifpc_type_t of its elements */
+    int shape[2];     /* 0 0 scalar, n 0 vector of n, nr nc matrix */
 } field_t;
 
-#define IFPC_FIELD(T, f) { #f, offsetof(T, f), sizeof(((T *)0)->f) }
+/* The ifpc_type_t of a field declared with element type ifpc_real, int or unsigned (by token pasting: any
+   other type, a pointer in particular, does not compile, so the public structs stay plain data). */
+#define IFPC_TYPE_OF_ifpc_real IFPC_TYPE_REAL
+#define IFPC_TYPE_OF_int IFPC_TYPE_INT
+#define IFPC_TYPE_OF_unsigned IFPC_TYPE_UNSIGNED
 
-static const field_t gains_fields[] = {
-    IFPC_FIELD(ifpc_gains_t, kF_v), IFPC_FIELD(ifpc_gains_t, kF_p), IFPC_FIELD(ifpc_gains_t, kF_i),
-    IFPC_FIELD(ifpc_gains_t, kP_v), IFPC_FIELD(ifpc_gains_t, kP_p), IFPC_FIELD(ifpc_gains_t, kJ_v),
-    IFPC_FIELD(ifpc_gains_t, kJ_p), IFPC_FIELD(ifpc_gains_t, kC_p), IFPC_FIELD(ifpc_gains_t, rcond_support),
-    IFPC_FIELD(ifpc_gains_t, rcond_ext), IFPC_FIELD(ifpc_gains_t, limit_tol), IFPC_FIELD(ifpc_gains_t, integrate_measured),
-    IFPC_FIELD(ifpc_gains_t, kL_p), IFPC_FIELD(ifpc_gains_t, limit_band), IFPC_FIELD(ifpc_gains_t, limit_weight),
-    IFPC_FIELD(ifpc_gains_t, armature), IFPC_FIELD(ifpc_gains_t, inertia_weighted),
-};
-static const field_t ref_fields[] = {
-    IFPC_FIELD(ifpc_ref_t, phase), IFPC_FIELD(ifpc_ref_t, Q), IFPC_FIELD(ifpc_ref_t, iQ), IFPC_FIELD(ifpc_ref_t, iiQ),
-    IFPC_FIELD(ifpc_ref_t, ext_pose), IFPC_FIELD(ifpc_ref_t, ext_vel), IFPC_FIELD(ifpc_ref_t, ext_acc),
-    IFPC_FIELD(ifpc_ref_t, posture),
-};
-static const field_t out_fields[] = {
-    IFPC_FIELD(ifpc_out_t, status), IFPC_FIELD(ifpc_out_t, flags), IFPC_FIELD(ifpc_out_t, rcond_support),
-    IFPC_FIELD(ifpc_out_t, rcond_ext), IFPC_FIELD(ifpc_out_t, theta_ref), IFPC_FIELD(ifpc_out_t, dtheta_ref),
-    IFPC_FIELD(ifpc_out_t, ddtheta_ref), IFPC_FIELD(ifpc_out_t, tau), IFPC_FIELD(ifpc_out_t, uF),
-    IFPC_FIELD(ifpc_out_t, wrench), IFPC_FIELD(ifpc_out_t, wrench_pred), IFPC_FIELD(ifpc_out_t, iQ),
-    IFPC_FIELD(ifpc_out_t, iiQ), IFPC_FIELD(ifpc_out_t, iiiQ_err), IFPC_FIELD(ifpc_out_t, ext_err),
-    IFPC_FIELD(ifpc_out_t, closure_vel), IFPC_FIELD(ifpc_out_t, base_err),
-};
+/* A layout table row for field `name` of struct T, of shape (n0, n1). */
+#define FIELD_ROW(T, type, name, n0, n1) {#name, offsetof(T, name), sizeof(((T *)0)->name), IFPC_TYPE_OF_##type, {n0, n1}},
 
-int ifpc_layout(int which, int i, const char **name, size_t *offset, size_t *size)
+/* The rows of each struct's X-macro list (ifpc.h). */
+#define GAINS_SCALAR(type, name) FIELD_ROW(ifpc_gains_t, type, name, 0, 0)
+#define GAINS_VECTOR(type, name, n) FIELD_ROW(ifpc_gains_t, type, name, n, 0)
+#define GAINS_MATRIX(type, name, nr, nc) FIELD_ROW(ifpc_gains_t, type, name, nr, nc)
+#define REF_SCALAR(type, name) FIELD_ROW(ifpc_ref_t, type, name, 0, 0)
+#define REF_VECTOR(type, name, n) FIELD_ROW(ifpc_ref_t, type, name, n, 0)
+#define REF_MATRIX(type, name, nr, nc) FIELD_ROW(ifpc_ref_t, type, name, nr, nc)
+#define OUT_SCALAR(type, name) FIELD_ROW(ifpc_out_t, type, name, 0, 0)
+#define OUT_VECTOR(type, name, n) FIELD_ROW(ifpc_out_t, type, name, n, 0)
+#define OUT_MATRIX(type, name, nr, nc) FIELD_ROW(ifpc_out_t, type, name, nr, nc)
+
+static const field_t gains_fields[] = {IFPC_GAINS_FIELDS(GAINS_SCALAR, GAINS_VECTOR, GAINS_MATRIX)};
+static const field_t ref_fields[] = {IFPC_REF_FIELDS(REF_SCALAR, REF_VECTOR, REF_MATRIX)};
+static const field_t out_fields[] = {IFPC_OUT_FIELDS(OUT_SCALAR, OUT_VECTOR, OUT_MATRIX)};
+
+int ifpc_layout(ifpc_struct_t which, int i, const char **name, size_t *offset, size_t *size, int *type, int *shape)
 {
     const field_t *f;
     int n;
     switch (which) {
-    case 1: f = gains_fields; n = (int)(sizeof gains_fields / sizeof *f); break;
-    case 2: f = ref_fields; n = (int)(sizeof ref_fields / sizeof *f); break;
-    case 3: f = out_fields; n = (int)(sizeof out_fields / sizeof *f); break;
+    case IFPC_STRUCT_GAINS: f = gains_fields; n = (int)(sizeof gains_fields / sizeof *f); break;
+    case IFPC_STRUCT_REF: f = ref_fields; n = (int)(sizeof ref_fields / sizeof *f); break;
+    case IFPC_STRUCT_OUT: f = out_fields; n = (int)(sizeof out_fields / sizeof *f); break;
     default: return 1;
     }
     if (i < 0 || i >= n)
         return 1;
+    f += i;
     if (name)
-        *name = f[i].name;
+        *name = f->name;
     if (offset)
-        *offset = f[i].offset;
+        *offset = f->offset;
     if (size)
-        *size = f[i].size;
+        *size = f->size;
+    if (type)
+        *type = f->type;
+    if (shape) {
+        shape[0] = f->shape[0];
+        shape[1] = f->shape[1];
+    }
     return 0;
 }
 
-int ifpc_model_vector(int which, ifpc_real *out)
+int ifpc_model_vector(ifpc_vector_t which, ifpc_real *out)
 {
     const ifpc_real *src;
     int j;
     switch (which) {
-    case 0: src = theta_min; break;
-    case 1: src = theta_max; break;
-    case 2: src = posture_default; break;
+    case IFPC_VECTOR_THETA_MIN: src = theta_min; break;
+    case IFPC_VECTOR_THETA_MAX: src = theta_max; break;
+    case IFPC_VECTOR_POSTURE: src = posture_default; break;
     default: return 1;
     }
     if (!out)
@@ -843,13 +941,13 @@ int ifpc_model_vector(int which, ifpc_real *out)
     return 0;
 }
 
-int ifpc_dim(int which)
+int ifpc_dim(ifpc_dim_t which)
 {
     switch (which) {
-    case 0: return NJ;
-    case 1: return NT;
-    case 2: return NE;
-    case 3: return IFPC_PLANAR;
+    case IFPC_DIM_NJ: return NJ;
+    case IFPC_DIM_NT: return NT;
+    case IFPC_DIM_NE: return NE;
+    case IFPC_DIM_PLANAR: return IFPC_PLANAR;
     default: return -1;
     }
 }

@@ -79,8 +79,8 @@ extern "C" {
 #endif
 /* Rows of the largest stacked linear system: all extremities, or 2 NT in double support. */
 #define IFPC_ROWS_MAX (IFPC_NT * (IFPC_NE1 > 2 ? IFPC_NE1 : 2))
-/* Larger of IFPC_ROWS_MAX and IFPC_NJ. */
-#define IFPC_DIM_MAX (IFPC_ROWS_MAX > IFPC_NJ ? IFPC_ROWS_MAX : IFPC_NJ)
+/* Larger of IFPC_ROWS_MAX and IFPC_NJ: the largest dimension of a linear solve. */
+#define IFPC_SOLVE_MAX (IFPC_ROWS_MAX > IFPC_NJ ? IFPC_ROWS_MAX : IFPC_NJ)
 /* The generated model-terms struct and hot-path function. */
 typedef IFPC_CAT(IFPC_PREFIX, _terms_t) ifpc_terms_t;
 /* `<prefix>_terms(theta, dtheta, &terms)`: every model term of one tick. */
@@ -120,69 +120,136 @@ typedef enum {
     IFPC_DOUBLE = 1  /* the second foot (ifpc_init's second_foot) is also on the ground */
 } ifpc_phase_t;
 
+/* Public structs, the selector of ifpc_sizeof and ifpc_layout. */
+typedef enum {
+    IFPC_STRUCT_STATE = 0, /* ifpc_state_t (opaque: ifpc_layout lists no field) */
+    IFPC_STRUCT_GAINS = 1, /* ifpc_gains_t */
+    IFPC_STRUCT_REF = 2,   /* ifpc_ref_t */
+    IFPC_STRUCT_OUT = 3    /* ifpc_out_t */
+} ifpc_struct_t;
+
+/* Element type of a struct field, as ifpc_layout reports it. */
+typedef enum {
+    IFPC_TYPE_REAL = 0,    /* ifpc_real (double, or float with -DIFPC_REAL=float) */
+    IFPC_TYPE_INT = 1,     /* int */
+    IFPC_TYPE_UNSIGNED = 2 /* unsigned int */
+} ifpc_type_t;
+
+/* Joint index sets that ifpc_init derives, the selector of ifpc_joint_set. */
+typedef enum {
+    IFPC_JOINT_SET_SUPPORT = 0,     /* the support chain S -> B (eq. 19's theta_RF) */
+    IFPC_JOINT_SET_SECOND_FOOT = 1, /* the second foot's chain (empty without a second foot) */
+    IFPC_JOINT_SET_POSTURE = 2      /* the joints in no chain (joint-space posture PD) */
+} ifpc_joint_set_t;
+
+/* Model vectors of the generated header compiled in, the selector of ifpc_model_vector. */
+typedef enum {
+    IFPC_VECTOR_THETA_MIN = 0, /* lower joint limits, <PREFIX>_THETA_MIN, rad or m */
+    IFPC_VECTOR_THETA_MAX = 1, /* upper joint limits, <PREFIX>_THETA_MAX */
+    IFPC_VECTOR_POSTURE = 2    /* the configured posture, <PREFIX>_POSTURE */
+} ifpc_vector_t;
+
+/* Model dimensions compiled in, the selector of ifpc_dim. */
+typedef enum {
+    IFPC_DIM_NJ = 0,    /* IFPC_NJ, joints */
+    IFPC_DIM_NT = 1,    /* IFPC_NT, rows of a wrench or twist */
+    IFPC_DIM_NE = 2,    /* IFPC_NE, extremities */
+    IFPC_DIM_PLANAR = 3 /* IFPC_PLANAR, 1 for a sagittal model */
+} ifpc_dim_t;
+
+/*
+ * The public structs ifpc_gains_t, ifpc_ref_t and ifpc_out_t are each written once, as a list of
+ * their fields in struct order (X-macros, as MuJoCo's mjxmacro.h): IFPC_<STRUCT>_FIELDS(SCALAR,
+ * VECTOR, MATRIX) calls, per field, one of
+ *     SCALAR(type, name)             type name;
+ *     VECTOR(type, name, n)          type name[n];
+ *     MATRIX(type, name, nr, nc)     type name[nr][nc];   (row-major, nr x nc)
+ * with type ifpc_real, int or unsigned. The lists expand to the typedefs below (IFPC_DECLARE_*), to
+ * the field tables behind ifpc_layout in ifpc.c, and through ifpc_layout to the Python binding
+ * (ifpc.runtime.controller builds its ctypes structs from what the library reports).
+ */
+
+/* Declares a scalar field of a public struct. */
+#define IFPC_DECLARE_SCALAR(type, name) type name;
+/* Declares a vector field, name[n]. */
+#define IFPC_DECLARE_VECTOR(type, name, n) type name[n];
+/* Declares a matrix field, name[nr][nc]. */
+#define IFPC_DECLARE_MATRIX(type, name, nr, nc) type name[nr][nc];
+
+/*
+ * Fields of ifpc_gains_t. Redundancy resolution of extremity groups with more joints than task rows
+ * (no effect on their task accelerations, nor on square chains, the support leg or the posture
+ * joints): of the accelerations that realise the tasks, the one closest to the null-space target
+ * (posture PD + joint-limit push) in the metric S^-1 M S^-1, M = D11 + diag(armature) over the
+ * group's joints (inertia_weighted) or I. Joint-limit avoidance: in the band of width limit_band
+ * inside a limit (ending at the posture reference if that is nearer the limit: a posture near a
+ * limit is held, not pushed from), at depth a = (band - distance to the limit) / band in [0, 1], the
+ * null-space target gets a push kL_p (band - distance) away from the limit and
+ * S_jj = 1 / sqrt(1 + limit_weight a^2): the joint keeps its target, the other joints carry the task.
+ */
+#define IFPC_GAINS_FIELDS(SCALAR, VECTOR, MATRIX)                                                                     \
+    VECTOR(ifpc_real, kF_v, IFPC_NT)            /* eq. 20 gain on iQ_ref - iQ (momentum error), 1/s */                \
+    VECTOR(ifpc_real, kF_p, IFPC_NT)            /* eq. 20 gain on iiQ_ref - iiQ (eq. 5 error), 1/s^2 */               \
+    VECTOR(ifpc_real, kF_i, IFPC_NT)            /* eq. 20 gain on the integral of iiQ_ref - iiQ, 1/s^3 */             \
+    MATRIX(ifpc_real, kP_v, IFPC_NE1, IFPC_NT)  /* eq. 17 velocity gain per extremity and row, 1/s */                 \
+    MATRIX(ifpc_real, kP_p, IFPC_NE1, IFPC_NT)  /* eq. 17 position gain per extremity and row, 1/s^2 */               \
+    VECTOR(ifpc_real, kJ_v, IFPC_NJ)            /* joint posture velocity gain (posture joints and null space), 1/s */ \
+    VECTOR(ifpc_real, kJ_p, IFPC_NJ)            /* joint posture position gain, 1/s^2 */                              \
+    VECTOR(ifpc_real, kC_p, IFPC_NT)            /* double support: drift correction of the second foot pose (S rows), 1/s; 0 = pure velocity constraint */ \
+    SCALAR(ifpc_real, rcond_support)            /* below this rcond estimate of D21_RF the support solve is damped */ \
+    SCALAR(ifpc_real, rcond_ext)                /* below this rcond estimate of an extremity Jacobian its solve is damped */ \
+    SCALAR(ifpc_real, limit_tol)                /* tolerance on the measured joint limits, rad or m */                \
+    SCALAR(int, integrate_measured)             /* 0: integrate from the previous references (paper); 1: from the measured state */ \
+    VECTOR(ifpc_real, kL_p, IFPC_NJ)            /* joint-limit push gain, 1/s^2 */                                    \
+    VECTOR(ifpc_real, limit_band, IFPC_NJ)      /* width of the band inside each limit, rad or m; 0 = no avoidance for that joint */ \
+    SCALAR(ifpc_real, limit_weight)             /* extra weight of a joint at the limit in the minimum-norm inverse, >= 0 */ \
+    VECTOR(ifpc_real, armature, IFPC_NJ)        /* reflected rotor inertia of each joint, kg m^2 (kg for a prismatic joint), added to D11's diagonal in the metric (a light joint with a heavy rotor, e.g. a wrist roll, is not free) */ \
+    SCALAR(int, inertia_weighted)               /* 1: the minimum-norm inverse of redundant groups in the metric M = D11 + diag(armature) of their joints (least kinetic energy: heavy joints such as the torso move least); 0: M = I */
+
+/* Fields of ifpc_ref_t. Poses and twists of extremities are relative to B, in B axes. */
+#define IFPC_REF_FIELDS(SCALAR, VECTOR, MATRIX)                                                                       \
+    SCALAR(int, phase)                          /* ifpc_phase_t */                                                    \
+    VECTOR(ifpc_real, Q, IFPC_NT)               /* desired inertial wrench about RF, eq. 3 (= dh_S/dt), S axes, N and N m */ \
+    VECTOR(ifpc_real, iQ, IFPC_NT)              /* desired momentum about RF h_S, eq. 4, N s and N m s */             \
+    VECTOR(ifpc_real, iiQ, IFPC_NT)             /* eq. 5: linear rows m_T r_G (kg m), angular rows the integral of the angular rows of h_S since reset (N m s^2) */ \
+    MATRIX(ifpc_real, ext_pose, IFPC_NE1, 16)   /* pose of each extremity in B, 4 x 4 homogeneous, row-major */       \
+    MATRIX(ifpc_real, ext_vel, IFPC_NE1, IFPC_NT) /* twist of each extremity relative to B: (origin velocity ; angular velocity), B axes */ \
+    MATRIX(ifpc_real, ext_acc, IFPC_NE1, IFPC_NT) /* its derivative (acceleration of the origin ; angular acceleration), B axes */ \
+    VECTOR(ifpc_real, posture, IFPC_NJ)         /* joint posture reference (posture joints and null-space target), rad or m */
+
+/* Fields of ifpc_out_t. On an error status the references hold the last valid ones. */
+#define IFPC_OUT_FIELDS(SCALAR, VECTOR, MATRIX)                                                                       \
+    SCALAR(int, status)                         /* ifpc_status_t, also the return value of ifpc_tick */               \
+    SCALAR(unsigned, flags)                     /* IFPC_FLAG_* bits */                                                \
+    SCALAR(ifpc_real, rcond_support)            /* rcond estimate of the support solve (D21_RF, or the double-support system) */ \
+    SCALAR(ifpc_real, rcond_ext)                /* smallest rcond estimate over the extremity groups (1 if none) */   \
+    VECTOR(ifpc_real, theta_ref, IFPC_NJ)       /* joint angle references for the next period (angle mode), rad or m */ \
+    VECTOR(ifpc_real, dtheta_ref, IFPC_NJ)      /* joint velocity references for the next period */                   \
+    VECTOR(ifpc_real, ddtheta_ref, IFPC_NJ)     /* joint accelerations of this tick (eqs. 16, 19) */                  \
+    VECTOR(ifpc_real, tau, IFPC_NJ)             /* torque mode, eq. 13: D11 ddtheta_ref + vC1 + g1, N m or N (single-support model) */ \
+    VECTOR(ifpc_real, uF, IFPC_NT)              /* commanded inertial wrench, eq. 20 */                               \
+    VECTOR(ifpc_real, wrench, IFPC_NT)          /* desired ground wrench about RF, Q_RF = uF + g2, S axes */          \
+    VECTOR(ifpc_real, wrench_pred, IFPC_NT)     /* ground wrench the rigid model predicts for ddtheta_ref: D21 ddtheta_ref + vC2 + g2 */ \
+    VECTOR(ifpc_real, iQ, IFPC_NT)              /* measured h_S (eq. 4) */                                            \
+    VECTOR(ifpc_real, iiQ, IFPC_NT)             /* measured eq. 5 term (m_T r_G ; integral of the angular momentum since reset) */ \
+    VECTOR(ifpc_real, iiiQ_err, IFPC_NT)        /* integral of iiQ_ref - iiQ since reset (the third PID term) */      \
+    MATRIX(ifpc_real, ext_err, IFPC_NE1, IFPC_NT) /* pose error of each extremity (position ; log(R_ref R^T)), B axes */ \
+    VECTOR(ifpc_real, closure_vel, IFPC_NT)     /* double support: twist of the second foot relative to S for dtheta_ref, in B axes (0 when the constraint holds); 0 in single support */ \
+    VECTOR(ifpc_real, base_err, IFPC_NT)        /* measured base pose minus the kinematic one (position ; log(R_meas R_kin^T)), S axes; 0 without base pose */
+
 /* Gains and options, diagonal gain matrices stored as vectors; fill with ifpc_gains_default, then adjust. */
 typedef struct {
-    ifpc_real kF_v[IFPC_NT];             /* eq. 20 gain on iQ_ref - iQ (momentum error), 1/s */
-    ifpc_real kF_p[IFPC_NT];             /* eq. 20 gain on iiQ_ref - iiQ (eq. 5 error), 1/s^2 */
-    ifpc_real kF_i[IFPC_NT];             /* eq. 20 gain on the integral of iiQ_ref - iiQ, 1/s^3 */
-    ifpc_real kP_v[IFPC_NE1][IFPC_NT];   /* eq. 17 velocity gain per extremity and row, 1/s */
-    ifpc_real kP_p[IFPC_NE1][IFPC_NT];   /* eq. 17 position gain per extremity and row, 1/s^2 */
-    ifpc_real kJ_v[IFPC_NJ];             /* joint posture velocity gain (posture joints and null space), 1/s */
-    ifpc_real kJ_p[IFPC_NJ];             /* joint posture position gain, 1/s^2 */
-    ifpc_real kC_p[IFPC_NT];             /* double support: drift correction of the second foot pose (S rows), 1/s; 0 = pure velocity constraint */
-    ifpc_real rcond_support;             /* below this rcond estimate of D21_RF the support solve is damped */
-    ifpc_real rcond_ext;                 /* below this rcond estimate of an extremity Jacobian its solve is damped */
-    ifpc_real limit_tol;                 /* tolerance on the measured joint limits, rad or m */
-    int integrate_measured;              /* 0: integrate from the previous references (paper); 1: from the measured state */
-    /* Redundancy resolution of extremity groups with more joints than task rows (no effect on their task
-       accelerations, nor on square chains, the support leg or the posture joints): of the accelerations that
-       realise the tasks, the one closest to the null-space target (posture PD + joint-limit push) in the metric
-       S^-1 M S^-1, M = D11 + diag(armature) over the group's joints (inertia_weighted) or I.
-       Joint-limit avoidance: in the band of width limit_band inside a limit (ending at the posture reference
-       if that is nearer the limit: a posture near a limit is held, not pushed from), at depth
-       a = (band - distance to the limit) / band in [0, 1], the null-space target gets a push
-       kL_p (band - distance) away from the limit and S_jj = 1 / sqrt(1 + limit_weight a^2): the joint keeps its
-       target, the other joints carry the task. */
-    ifpc_real kL_p[IFPC_NJ];             /* joint-limit push gain, 1/s^2 */
-    ifpc_real limit_band[IFPC_NJ];       /* width of the band inside each limit, rad or m; 0 = no avoidance for that joint */
-    ifpc_real limit_weight;              /* extra weight of a joint at the limit in the minimum-norm inverse, >= 0 */
-    ifpc_real armature[IFPC_NJ];         /* reflected rotor inertia of each joint, kg m^2 (kg for a prismatic joint): added to D11's
-                                            diagonal in the metric (a light joint with a heavy rotor, e.g. a wrist roll, is not free) */
-    int inertia_weighted;                /* 1: the minimum-norm inverse of redundant groups in the metric M = D11 + diag(armature)
-                                            of their joints (least kinetic energy: heavy joints such as the torso move least); 0: M = I */
+    IFPC_GAINS_FIELDS(IFPC_DECLARE_SCALAR, IFPC_DECLARE_VECTOR, IFPC_DECLARE_MATRIX)
 } ifpc_gains_t;
 
-/* References of one tick (motion generator output). Poses and twists of extremities are relative to B, in B axes. */
+/* References of one tick (motion generator output). */
 typedef struct {
-    int phase;                           /* ifpc_phase_t */
-    ifpc_real Q[IFPC_NT];                /* desired inertial wrench about RF, eq. 3 (= dh_S/dt), S axes, N and N m */
-    ifpc_real iQ[IFPC_NT];               /* desired momentum about RF h_S, eq. 4, N s and N m s */
-    ifpc_real iiQ[IFPC_NT];              /* eq. 5: linear rows m_T r_G (kg m), angular rows the integral of the angular rows of h_S since reset (N m s^2) */
-    ifpc_real ext_pose[IFPC_NE1][16];    /* pose of each extremity in B, 4 x 4 homogeneous, row-major */
-    ifpc_real ext_vel[IFPC_NE1][IFPC_NT];/* twist of each extremity relative to B: (origin velocity ; angular velocity), B axes */
-    ifpc_real ext_acc[IFPC_NE1][IFPC_NT];/* its derivative (acceleration of the origin ; angular acceleration), B axes */
-    ifpc_real posture[IFPC_NJ];          /* joint posture reference (posture joints and null-space target), rad or m */
+    IFPC_REF_FIELDS(IFPC_DECLARE_SCALAR, IFPC_DECLARE_VECTOR, IFPC_DECLARE_MATRIX)
 } ifpc_ref_t;
 
-/* Outputs of one tick. On an error status the references hold the last valid ones. */
+/* Outputs of one tick. */
 typedef struct {
-    int status;                          /* ifpc_status_t, also the return value of ifpc_tick */
-    unsigned flags;                      /* IFPC_FLAG_* bits */
-    ifpc_real rcond_support;             /* rcond estimate of the support solve (D21_RF, or the double-support system) */
-    ifpc_real rcond_ext;                 /* smallest rcond estimate over the extremity groups (1 if none) */
-    ifpc_real theta_ref[IFPC_NJ];        /* joint angle references for the next period (angle mode), rad or m */
-    ifpc_real dtheta_ref[IFPC_NJ];       /* joint velocity references for the next period */
-    ifpc_real ddtheta_ref[IFPC_NJ];      /* joint accelerations of this tick (eqs. 16, 19) */
-    ifpc_real tau[IFPC_NJ];              /* torque mode, eq. 13: D11 ddtheta_ref + vC1 + g1, N m or N (single-support model) */
-    ifpc_real uF[IFPC_NT];               /* commanded inertial wrench, eq. 20 */
-    ifpc_real wrench[IFPC_NT];           /* desired ground wrench about RF, Q_RF = uF + g2, S axes */
-    ifpc_real wrench_pred[IFPC_NT];      /* ground wrench the rigid model predicts for ddtheta_ref: D21 ddtheta_ref + vC2 + g2 */
-    ifpc_real iQ[IFPC_NT];               /* measured h_S (eq. 4) */
-    ifpc_real iiQ[IFPC_NT];              /* measured eq. 5 term (m_T r_G ; integral of the angular momentum since reset) */
-    ifpc_real iiiQ_err[IFPC_NT];         /* integral of iiQ_ref - iiQ since reset (the third PID term) */
-    ifpc_real ext_err[IFPC_NE1][IFPC_NT];/* pose error of each extremity (position ; log(R_ref R^T)), B axes */
-    ifpc_real closure_vel[IFPC_NT];      /* double support: twist of the second foot relative to S for dtheta_ref, in B axes (0 when the constraint holds); 0 in single support */
-    ifpc_real base_err[IFPC_NT];         /* measured base pose minus the kinematic one (position ; log(R_meas R_kin^T)), S axes; 0 without base pose */
+    IFPC_OUT_FIELDS(IFPC_DECLARE_SCALAR, IFPC_DECLARE_VECTOR, IFPC_DECLARE_MATRIX)
 } ifpc_out_t;
 
 /* Controller memory and scratch space: opaque, caller-owned, no pointers inside (copy it to snapshot the controller). */
@@ -195,19 +262,19 @@ typedef struct {
     long ticks;                          /* successful ticks since reset */
     /* tables, from ifpc_init */
     int n_support;                       /* joints of the support chain S -> B */
-    int support[IFPC_NJ];
+    int support[IFPC_NJ];                /* theta indices of the support chain (n_support used) */
     int n_foot;                          /* joints of the second foot's chain */
-    int foot[IFPC_NJ];
+    int foot[IFPC_NJ];                   /* theta indices of the second foot's chain (n_foot used) */
     int n_posture;                       /* joints in no chain */
-    int posture[IFPC_NJ];
+    int posture[IFPC_NJ];                /* theta indices of the joints in no chain (n_posture used) */
     int n_groups[2];                     /* per phase: groups of extremities sharing joints */
-    int group_ne[2][IFPC_NE1];
-    int group_ext[2][IFPC_NE1][IFPC_NE1];
-    int group_nj[2][IFPC_NE1];
-    int group_joints[2][IFPC_NE1][IFPC_NJ];
+    int group_ne[2][IFPC_NE1];           /* extremities of each group */
+    int group_ext[2][IFPC_NE1][IFPC_NE1]; /* extremity indices of each group (group_ne used) */
+    int group_nj[2][IFPC_NE1];           /* joints of each group (union of its chains) */
+    int group_joints[2][IFPC_NE1][IFPC_NJ]; /* theta indices of each group's joints, ascending (group_nj used) */
     /* memory */
     ifpc_real theta_meas[IFPC_NJ];       /* theta of the last evaluation of the model */
-    ifpc_real theta_ref[IFPC_NJ];
+    ifpc_real theta_ref[IFPC_NJ];        /* references of the last successful tick (or of the reset) */
     ifpc_real dtheta_ref[IFPC_NJ];
     ifpc_real ddtheta_ref[IFPC_NJ];
     ifpc_real tau[IFPC_NJ];
@@ -217,12 +284,12 @@ typedef struct {
     ifpc_real foot_contact[16];          /* pose in S of the second foot when double support began */
     /* scratch */
     ifpc_terms_t terms;                  /* model terms of the last evaluation */
-    ifpc_real a[IFPC_ROWS_MAX * IFPC_NJ];
-    ifpc_real b[IFPC_DIM_MAX];
-    ifpc_real x[IFPC_DIM_MAX];
-    ifpc_real work[2 * IFPC_DIM_MAX * IFPC_DIM_MAX + 4 * IFPC_DIM_MAX];
+    ifpc_real a[IFPC_ROWS_MAX * IFPC_NJ]; /* matrix of the current linear system, row-major */
+    ifpc_real b[IFPC_SOLVE_MAX];         /* its right-hand side */
+    ifpc_real x[IFPC_SOLVE_MAX];         /* its solution */
+    ifpc_real work[2 * IFPC_SOLVE_MAX * IFPC_SOLVE_MAX + 4 * IFPC_SOLVE_MAX]; /* ifpc_la_solve_damped scratch */
     ifpc_real chol[IFPC_NJ * IFPC_NJ];   /* Cholesky factor of the metric of a redundant group */
-    int iwork[IFPC_DIM_MAX];
+    int iwork[IFPC_SOLVE_MAX];           /* ifpc_la_solve_damped integer scratch */
 } ifpc_state_t;
 
 /* Fills g with the default gains: critically damped PDs at 10 rad/s, a triple pole at 5 rad/s for the force PID, rcond thresholds 1e-3 / 2e-3; joint-limit avoidance in bands of 10 % of each joint's range (IFPC_LIMIT_BAND, IFPC_LIMIT_KP, IFPC_LIMIT_WEIGHT); redundancy resolved in the metric D11 + diag(IFPC_ARMATURE). */
@@ -241,23 +308,25 @@ void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref);
 int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, const ifpc_real *dtheta,
               const ifpc_real *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out);
 
-/* Joint index sets from ifpc_init: which 0 the support chain S -> B, 1 the second foot's chain, 2 the posture joints (in no chain); writes idx[NJ], returns the count (-1 for a bad argument). */
-int ifpc_joint_set(const ifpc_state_t *st, int which, int *idx);
+/* Joint index set `which` from ifpc_init (ifpc_joint_set_t) into idx[NJ]; returns its count, or -1 for a bad argument. */
+int ifpc_joint_set(const ifpc_state_t *st, ifpc_joint_set_t which, int *idx);
 
 /* A short English description of a status code. */
 const char *ifpc_status_str(int status);
 
-/* sizeof of a public struct: 0 ifpc_state_t, 1 ifpc_gains_t, 2 ifpc_ref_t, 3 ifpc_out_t; 0 for others. */
-size_t ifpc_sizeof(int which);
+/* sizeof of the public struct `which`; 0 for another value. */
+size_t ifpc_sizeof(ifpc_struct_t which);
 
-/* Field i of public struct `which` (1 gains, 2 ref, 3 out): its name, byte offset and size; returns 0, or 1 past the last field. */
-int ifpc_layout(int which, int i, const char **name, size_t *offset, size_t *size);
+/* Field i of the public struct `which` in struct order (IFPC_STRUCT_STATE has none): its name, byte offset, byte size,
+   element type type (ifpc_type_t) and shape[2] (0 0 for a scalar, n 0 for a vector of n, nr nc for a nr x nc matrix);
+   any output may be NULL; returns 0, or 1 past the last field. */
+int ifpc_layout(ifpc_struct_t which, int i, const char **name, size_t *offset, size_t *size, int *type, int *shape);
 
-/* Copies a model vector compiled in to out[NJ]: 0 THETA_MIN, 1 THETA_MAX, 2 POSTURE; returns 0, or 1 for others. */
-int ifpc_model_vector(int which, ifpc_real *out);
+/* Copies the model vector `which` compiled in to out[NJ]; returns 0, or 1 for a bad argument. */
+int ifpc_model_vector(ifpc_vector_t which, ifpc_real *out);
 
-/* Model dimensions compiled in: 0 NJ, 1 NT, 2 NE, 3 PLANAR; -1 for others. */
-int ifpc_dim(int which);
+/* The model dimension `which` compiled in; -1 for another value. */
+int ifpc_dim(ifpc_dim_t which);
 
 #ifdef __cplusplus
 }

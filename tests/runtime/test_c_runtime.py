@@ -103,3 +103,31 @@ def test_runtime_has_no_mutable_globals_or_allocation():
         for line in text.splitlines():
             if re.match(r"^static\s+(?!const\b)(?!inline\b)[\w\s\*]+\s+\w+\s*(\[.*\])?\s*(=|;)", line):
                 pytest.fail(f"{src.name}: mutable file-scope variable: {line}")
+
+
+def c_enums(header: str) -> dict[str, dict[str, int]]:
+    """Every `typedef enum { NAME = value, ... } name_t;` of a header: {name_t: {NAME: value}}."""
+    text = re.sub(r"/\*.*?\*/", "", header, flags=re.S)
+    enums = {}
+    for body, name in re.findall(r"typedef\s+enum\s*\{(.*?)\}\s*(\w+)\s*;", text, flags=re.S):
+        members = [m.split("=") for m in body.split(",") if m.strip()]
+        enums[name] = {k.strip(): int(v) for k, v in members}
+    return enums
+
+
+def test_python_enums_mirror_the_header():
+    """Every enum of ifpc.h and the IFPC_FLAG_* bits have their IntEnum / IntFlag in ifpc.runtime.controller, value for value."""
+    from ifpc.runtime import controller as C
+
+    header = (RUNTIME / "ifpc.h").read_text()
+    mirrors = {"ifpc_status_t": (C.Status, "IFPC_"), "ifpc_phase_t": (C.Phase, "IFPC_"),
+               "ifpc_struct_t": (C.Struct, "IFPC_STRUCT_"), "ifpc_type_t": (C.FieldType, "IFPC_TYPE_"),
+               "ifpc_joint_set_t": (C.JointSet, "IFPC_JOINT_SET_"), "ifpc_vector_t": (C.Vector, "IFPC_VECTOR_"),
+               "ifpc_dim_t": (C.Dim, "IFPC_DIM_")}
+    enums = c_enums(header)
+    assert set(enums) == set(mirrors)
+    for c_name, (py, prefix) in mirrors.items():
+        assert all(k.startswith(prefix) for k in enums[c_name]), c_name
+        assert {m.name: int(m) for m in py} == {k[len(prefix):]: v for k, v in enums[c_name].items()}, c_name
+    flags = {k: int(v) for k, v in re.findall(r"#define IFPC_FLAG_(\w+) (\d+)u", header)}
+    assert flags and {m.name: int(m) for m in C.Flag if m.value} == flags

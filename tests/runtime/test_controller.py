@@ -6,12 +6,15 @@ the generated model functions loaded independently with ifpc.runtime.load.
 
 from __future__ import annotations
 
+import ctypes
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ifpc.runtime.controller import Controller, Flag, Phase, Reference, Status
+from ifpc.runtime.controller import (CField, Controller, Dim, FieldType, Flag, Gains, JointSet, Phase, Reference,
+                                    Status, Struct, TickResult, Vector, c_layout, c_struct_type)
 
 ROOT = Path(__file__).resolve().parents[2]
 HRP2 = ROOT / "generated" / "hrp2_sagittal"
@@ -124,6 +127,52 @@ def test_joint_sets():
     assert t.extremity_names[t.second_foot] == "left_foot"
     assert t.second_foot_joints == list(range(18, 24))
     assert [t.joint_names[j] for j in t.posture_joints] == ["head_1_joint", "head_2_joint"]
+
+
+def test_structs_are_built_from_the_library_layout(ctl):
+    """The ctypes structs are ifpc_layout's fields, in order, with the library's offsets and sizes; their fields are
+    those of Gains, Reference and TickResult, and the selectors reach the library through the enums."""
+    lib = ctl.lib
+    for which, T, cls in ((Struct.GAINS, ctl._gains_t, Gains), (Struct.REF, ctl._ref_t, Reference),
+                          (Struct.OUT, ctl._out_t, TickResult)):
+        layout = c_layout(lib, which)
+        assert [f.name for f in layout] == [n for n, _ in T._fields_]
+        assert {f.name for f in layout} == {f.name for f in fields(cls)}
+        assert ctypes.sizeof(T) == lib.ifpc_sizeof(int(which))
+        for f in layout:
+            assert (getattr(T, f.name).offset, getattr(T, f.name).size) == (f.offset, f.size)
+            assert f.shape == () or f.type == FieldType.REAL
+    out = {f.name: f for f in c_layout(lib, Struct.OUT)}
+    assert out["flags"].type == FieldType.UNSIGNED and out["status"].type == FieldType.INT and out["status"].shape == ()
+    assert out["theta_ref"].shape == (ctl.nj,) and out["ext_err"].shape == (max(ctl.ne, 1), ctl.nt)
+    assert c_layout(lib, Struct.STATE) == []  # opaque
+    assert ctl.lib.ifpc_sizeof(int(Struct.STATE)) > 0 and ctl.lib.ifpc_sizeof(9) == 0
+    assert [ctl.lib.ifpc_dim(int(d)) for d in Dim] == [ctl.nj, ctl.nt, ctl.ne, int(ctl.planar)]
+    assert ctl._joint_set(JointSet.SUPPORT) == ctl.support_joints and ctl.lib.ifpc_model_vector(len(Vector), None) == 1
+
+
+def test_layout_drift_fails_loudly(hrp2):
+    """A binding that disagrees with the library (another real type, a field the Python side lacks) does not load."""
+    layout = c_layout(hrp2.lib, Struct.GAINS)
+    wrong_real = ctypes.c_float if hrp2.real == "double" else ctypes.c_double
+    with pytest.raises(RuntimeError, match="differs from the C layout"):
+        c_struct_type("ifpc_gains_t", layout, wrong_real, hrp2.lib.ifpc_sizeof(int(Struct.GAINS)))
+    with pytest.raises(RuntimeError, match="differs from the C layout"):
+        c_struct_type("ifpc_gains_t", layout, hrp2._creal, hrp2.lib.ifpc_sizeof(int(Struct.GAINS)) + 8)
+    shifted = [replace(f, offset=f.offset + 8) if f.name == "kJ_v" else f for f in layout]
+    with pytest.raises(RuntimeError, match="differs from the C layout"):
+        c_struct_type("ifpc_gains_t", shifted, hrp2._creal, hrp2.lib.ifpc_sizeof(int(Struct.GAINS)))
+    saved = hrp2._layout[Struct.OUT]
+    try:
+        hrp2._layout[Struct.OUT] = saved + [CField("new_output", 0, 8, FieldType.REAL, (1,))]
+        with pytest.raises(RuntimeError, match="only in C \\['new_output'\\]"):
+            hrp2._check_fields()
+        hrp2._layout[Struct.OUT] = saved + [CField("new_mode", 0, 4, FieldType.INT, ())]
+        with pytest.raises(RuntimeError):
+            hrp2._check_fields()
+    finally:
+        hrp2._layout[Struct.OUT] = saved
+    hrp2._check_fields()
 
 
 def test_hold_is_at_rest(ctl):
@@ -325,7 +374,8 @@ def test_b_talos_one_foot_on_the_rigid_robot(talos):
     foot's S-frame reference moved into B with the base twist and its acceleration differenced over a
     tick (as the MuJoCo harness does): every tick OK, the joints >= 0.1 rad inside their limits through
     the hand circles, hands and lifted foot within 1 mm of their references."""
-    from ifpc.runtime.motion import controller_reference, scenario
+    from ifpc.runtime.planning import scenario
+    from ifpc.runtime.references import controller_reference
 
     c, m = talos, talos.model
     sc = scenario("talos-one-foot", m)

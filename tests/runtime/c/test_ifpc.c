@@ -268,7 +268,7 @@ static ifpc_ref_t ref;
 static ifpc_out_t out, out2;
 static ifpc_terms_t terms;
 
-static void model_posture(double *theta) { CHECK(ifpc_model_vector(2, theta) == 0); }
+static void model_posture(double *theta) { CHECK(ifpc_model_vector(IFPC_VECTOR_POSTURE, theta) == 0); }
 
 static void test_controller_basics(void)
 {
@@ -312,8 +312,101 @@ static void test_controller_basics(void)
     CHECK(ifpc_tick(&st, &gains, theta, dtheta, 0, &ref, &out2) == IFPC_NOT_READY);
     CHECK(ifpc_reset(&st, theta, 0) == IFPC_OK);
     CHECK(ifpc_status_str(IFPC_DAMPED)[0] != '\0' && ifpc_status_str(12345)[0] != '\0');
-    CHECK(ifpc_sizeof(0) == sizeof(ifpc_state_t) && ifpc_sizeof(9) == 0);
-    CHECK(ifpc_dim(0) == IFPC_NJ && ifpc_dim(1) == IFPC_NT && ifpc_dim(2) == IFPC_NE);
+    CHECK(ifpc_sizeof(IFPC_STRUCT_STATE) == sizeof(ifpc_state_t) && ifpc_sizeof((ifpc_struct_t)9) == 0);
+    CHECK(ifpc_dim(IFPC_DIM_NJ) == IFPC_NJ && ifpc_dim(IFPC_DIM_NT) == IFPC_NT && ifpc_dim(IFPC_DIM_NE) == IFPC_NE);
+    CHECK(ifpc_dim(IFPC_DIM_PLANAR) == IFPC_PLANAR && ifpc_dim((ifpc_dim_t)4) == -1);
+    CHECK(ifpc_model_vector((ifpc_vector_t)3, bad) == 1 && ifpc_model_vector(IFPC_VECTOR_THETA_MIN, 0) == 1);
+}
+
+/* Counts the fields of an X-macro list of ifpc.h. */
+#define COUNT_SCALAR(type, name) +1
+#define COUNT_VECTOR(type, name, n) +1
+#define COUNT_MATRIX(type, name, nr, nc) +1
+
+/* ifpc_layout against the compiler's own layout: every field in order, no overlap, sizes from the element type and shape. */
+static void test_layout_struct(ifpc_struct_t which, int n_fields)
+{
+    const char *name;
+    size_t offset, size, end = 0;
+    int i, type, shape[2];
+    for (i = 0; ifpc_layout(which, i, &name, &offset, &size, &type, shape) == 0; ++i) {
+        size_t elem = type == IFPC_TYPE_REAL ? sizeof(ifpc_real) : type == IFPC_TYPE_INT ? sizeof(int) : sizeof(unsigned);
+        size_t count = (size_t)(shape[0] ? shape[0] : 1) * (size_t)(shape[1] ? shape[1] : 1);
+        CHECK(type == IFPC_TYPE_REAL || type == IFPC_TYPE_INT || type == IFPC_TYPE_UNSIGNED);
+        CHECK(shape[0] >= 0 && shape[1] >= 0 && !(shape[0] == 0 && shape[1] > 0));
+        CHECK(size == elem * count);
+        CHECK(offset >= end && offset % elem == 0); /* in struct order, no overlap */
+        end = offset + size;
+        CHECK(name[0] != '\0');
+    }
+    CHECK(i == n_fields);
+    CHECK(end <= ifpc_sizeof(which) && ifpc_sizeof(which) - end < sizeof(ifpc_real) + sizeof(int));
+    CHECK(ifpc_layout(which, -1, 0, 0, 0, 0, 0) == 1 && ifpc_layout(which, n_fields, 0, 0, 0, 0, 0) == 1);
+}
+
+static void test_layout(void)
+{
+    const char *name;
+    size_t offset, size;
+    int type, shape[2], i, found = 0;
+    test_layout_struct(IFPC_STRUCT_GAINS, 0 IFPC_GAINS_FIELDS(COUNT_SCALAR, COUNT_VECTOR, COUNT_MATRIX));
+    test_layout_struct(IFPC_STRUCT_REF, 0 IFPC_REF_FIELDS(COUNT_SCALAR, COUNT_VECTOR, COUNT_MATRIX));
+    test_layout_struct(IFPC_STRUCT_OUT, 0 IFPC_OUT_FIELDS(COUNT_SCALAR, COUNT_VECTOR, COUNT_MATRIX));
+    CHECK(ifpc_layout(IFPC_STRUCT_STATE, 0, &name, &offset, &size, &type, shape) == 1); /* opaque */
+    CHECK(ifpc_layout((ifpc_struct_t)7, 0, &name, &offset, &size, &type, shape) == 1);
+    CHECK(ifpc_sizeof(IFPC_STRUCT_GAINS) == sizeof(ifpc_gains_t) && ifpc_sizeof(IFPC_STRUCT_REF) == sizeof(ifpc_ref_t) &&
+          ifpc_sizeof(IFPC_STRUCT_OUT) == sizeof(ifpc_out_t));
+    /* spot checks of each kind of field */
+    for (i = 0; ifpc_layout(IFPC_STRUCT_GAINS, i, &name, &offset, &size, &type, shape) == 0; ++i) {
+        if (strcmp(name, "kP_v") == 0) {
+            found |= 1;
+            CHECK(offset == offsetof(ifpc_gains_t, kP_v) && size == sizeof gains.kP_v && type == IFPC_TYPE_REAL);
+            CHECK(shape[0] == IFPC_NE1 && shape[1] == IFPC_NT);
+        }
+        if (strcmp(name, "kJ_v") == 0) {
+            found |= 2;
+            CHECK(offset == offsetof(ifpc_gains_t, kJ_v) && shape[0] == IFPC_NJ && shape[1] == 0);
+        }
+        if (strcmp(name, "inertia_weighted") == 0) {
+            found |= 4;
+            CHECK(offset == offsetof(ifpc_gains_t, inertia_weighted) && type == IFPC_TYPE_INT && shape[0] == 0 && shape[1] == 0);
+        }
+    }
+    for (i = 0; ifpc_layout(IFPC_STRUCT_OUT, i, &name, &offset, &size, &type, shape) == 0; ++i)
+        if (strcmp(name, "flags") == 0) {
+            found |= 8;
+            CHECK(offset == offsetof(ifpc_out_t, flags) && type == IFPC_TYPE_UNSIGNED);
+        }
+    for (i = 0; ifpc_layout(IFPC_STRUCT_REF, i, &name, &offset, &size, &type, shape) == 0; ++i)
+        if (strcmp(name, "ext_pose") == 0) {
+            found |= 16;
+            CHECK(offset == offsetof(ifpc_ref_t, ext_pose) && shape[0] == IFPC_NE1 && shape[1] == 16);
+        }
+    CHECK(found == 31);
+}
+
+/* The joint sets of ifpc_init by their enum names. */
+static void test_joint_sets(void)
+{
+    int idx[IFPC_NJ], n, k, seen[IFPC_NJ];
+    ifpc_joint_set_t which;
+    CHECK(ifpc_init(&st, 0.005, -1) == IFPC_OK);
+    CHECK(ifpc_joint_set(&st, IFPC_JOINT_SET_SUPPORT, idx) == st.n_support && st.n_support >= IFPC_NT);
+    for (k = 0; k < st.n_support; ++k)
+        CHECK(idx[k] == st.support[k]);
+    CHECK(ifpc_joint_set(&st, IFPC_JOINT_SET_SECOND_FOOT, idx) == 0);
+    CHECK(ifpc_joint_set(&st, IFPC_JOINT_SET_POSTURE, idx) == st.n_posture);
+    CHECK(ifpc_joint_set(&st, (ifpc_joint_set_t)3, idx) == -1 && ifpc_joint_set(&st, IFPC_JOINT_SET_SUPPORT, 0) == -1);
+    /* the three sets do not overlap */
+    for (k = 0; k < IFPC_NJ; ++k)
+        seen[k] = 0;
+    for (which = IFPC_JOINT_SET_SUPPORT; which <= IFPC_JOINT_SET_POSTURE; which = (ifpc_joint_set_t)(which + 1)) {
+        n = ifpc_joint_set(&st, which, idx);
+        for (k = 0; k < n; ++k)
+            seen[idx[k]]++;
+    }
+    for (k = 0; k < IFPC_NJ; ++k)
+        CHECK(seen[k] <= 1);
 }
 
 /* max |D21 ddtheta + vC2 - uF| over random states and references, in single and (if any) double support. */
@@ -321,8 +414,8 @@ static void test_force_law(int second_foot)
 {
     double theta[IFPC_NJ], dtheta[IFPC_NJ], lo[IFPC_NJ], hi[IFPC_NJ], worst = 0.0;
     int k, j, r, e, phase;
-    ifpc_model_vector(0, lo);
-    ifpc_model_vector(1, hi);
+    ifpc_model_vector(IFPC_VECTOR_THETA_MIN, lo);
+    ifpc_model_vector(IFPC_VECTOR_THETA_MAX, hi);
     CHECK(ifpc_init(&st, 0.005, second_foot) == IFPC_OK);
     for (phase = 0; phase <= (second_foot >= 0); ++phase)
         for (k = 0; k < 20; ++k) {
@@ -396,6 +489,8 @@ int main(void)
     test_solve_damped();
     test_so3_log();
     test_controller_basics();
+    test_layout();
+    test_joint_sets();
     test_force_law(-1);
 #if IFPC_NE > 0
     {
