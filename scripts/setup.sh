@@ -38,6 +38,9 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --upgrade pip
 # Dependencies once, then the package itself afresh, so the installed copy is this checkout.
+# setuptools builds in build/lib and never empties it: a deleted module would linger there and be
+# installed, so its build folders go first (build/firmware and other tools' folders stay).
+rm -rf build/lib build/bdist.*
 .venv/bin/python -m pip install -q ".[test]"
 .venv/bin/python -m pip install -q --no-deps --force-reinstall .
 echo "setup: ready (. .venv/bin/activate)"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -25,10 +26,24 @@ def _run(cmd, cwd, **kw):
     return res
 
 
+def _source_tree(dest: Path) -> Path:
+    """The files of the checkout a clean clone would have (plus new, not ignored ones), copied to dest:
+    a build in place would reuse setuptools' build/ folder, where deleted modules linger."""
+    listed = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, capture_output=True,
+                            check=True).stdout.decode().split("\0")
+    for rel in filter(None, listed):
+        src = REPO / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+    return dest
+
+
 @pytest.fixture(scope="module")
 def venv(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("wheel")
-    built = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-w", tmp / "dist", REPO], tmp)
+    src = _source_tree(tmp / "src")
+    built = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-w", tmp / "dist", src], tmp)
     wheels = list((tmp / "dist").glob("ifpc-*.whl"))
     assert len(wheels) == 1, wheels
     assert "warning" not in (built.stdout + built.stderr).lower(), built.stdout + built.stderr
