@@ -19,7 +19,7 @@ from pathlib import Path
 import casadi as ca
 
 from .. import manifest
-from ..conventions import G0
+from ..conventions import G0, Sole
 from ..templates import jinja_env
 from .config import ConfigError, RobotConfig
 from .emit import DOUBLE, Real, Target, emit, sx_function
@@ -132,14 +132,24 @@ class Generator:
             ("THETA_MAX", _c_array([j.upper for j in tree.joints], self.num), "Upper joint limits, rad or m."),
             ("POSTURE", _c_array(posture, self.num), "Reference posture (config [posture], 0 elsewhere), rad or m."),
         ]
-        if cfg.sole is not None:
-            s = cfg.sole
+        feet = tree.feet
+        if feet.sole is not None:
+            s = feet.sole
+            src = "" if cfg.sole is not None else f" ({feet.sole_source})"
             d += [
-                ("SOLE_X_FRONT", self.num(s.x_front), "Support sole front edge x_RFF in S, m (eq. 7)."),
-                ("SOLE_X_BACK", self.num(s.x_back), "Support sole back edge x_RFB in S, m (eq. 7)."),
-                ("SOLE_Y_LEFT", self.num(s.y_left), "Support sole left edge in S, m (eq. 8)."),
-                ("SOLE_Y_RIGHT", self.num(s.y_right), "Support sole right edge in S, m (eq. 8)."),
+                ("SOLE_X_FRONT", self.num(s.x_front), f"Support sole front edge x_RFF in S, m (eq. 7){src}."),
+                ("SOLE_X_BACK", self.num(s.x_back), f"Support sole back edge x_RFB in S, m (eq. 7){src}."),
+                ("SOLE_Y_LEFT", self.num(s.y_left), f"Support sole left edge in S, m (eq. 8){src}."),
+                ("SOLE_Y_RIGHT", self.num(s.y_right), f"Support sole right edge in S, m (eq. 8){src}."),
             ]
+        if feet.second_foot is not None:
+            s, name = feet.second_sole, feet.second_foot
+            src = "config [second_sole]" if cfg.second_sole is not None else "the support sole mirrored in y"
+            d += [("SECOND_FOOT", str(list(tree.extremities).index(name)),
+                   f"Index of the extremity that is the other foot, '{name}' (config second_foot).")]
+            if s is not None:
+                d += [(f"SECOND_SOLE_{k.upper()}", self.num(getattr(s, k)),
+                       f"Second foot's sole {k.replace('_', ' ')} edge in its own frame, m ({src}).") for k in Sole.KEYS]
         if tree.extremities:
             ncs = [len(tree.chains[e]) for e in tree.extremities]
             width = max(ncs)
@@ -211,8 +221,10 @@ class Generator:
             name=self.prefix, nj=self.nj, nt=self.nt, planar=cfg.planar, mass=tree.mass, g0=G0,
             joint_names=tuple(tree.joint_names),
             theta_min=tuple(j.lower for j in tree.joints), theta_max=tuple(j.upper for j in tree.joints),
-            posture=tuple(cfg.posture.get(j.name, 0.0) for j in tree.joints), sole=cfg.sole,
-            extremities=tuple(manifest.Extremity(n, f.name, tuple(chain_joints(tree, n))) for n, f in tree.extremities.items()))
+            posture=tuple(cfg.posture.get(j.name, 0.0) for j in tree.joints), sole=tree.feet.sole,
+            second_foot=tree.feet.second_foot, second_sole=tree.feet.second_sole,
+            extremities=tuple(manifest.Extremity(n, f.name, tuple(chain_joints(tree, n)), offset)
+                              for (n, f), offset in zip(tree.extremities.items(), (e.offset for e in cfg.extremities))))
         doc = manifest.Manifest(
             ifpc=IFPC_VERSION, spec_hash=self.spec_hash, backend=self.backend, real=self.real.ctype,
             tools=self.spec["tools"], model_spec=cfg.model, model_file=cfg.model_path.name,

@@ -26,10 +26,10 @@ _C_KEYWORDS = frozenset(
 
 _TOP_KEYS = {
     "name", "model", "support_frame", "support_offset", "base_frame", "planar", "locked",
-    "extremity", "sole", "posture",
+    "extremity", "sole", "second_sole", "second_foot", "posture",
 }
 _REQUIRED = ("name", "model", "support_frame", "base_frame")
-_EXTREMITY_KEYS = {"name", "frame"}
+_EXTREMITY_KEYS = {"name", "frame", "offset"}
 NAME_MAX = 32    # robot and extremity names: they prefix C identifiers (C99 guarantees 31 significant external characters)
 TEXT_MAX = 128   # model names printed in C comments and strings
 _SOLE_KEYS = Sole.KEYS
@@ -41,10 +41,12 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class Extremity:
-    """A free extremity (hand, swing foot): a name used in C identifiers and a frame of the model."""
+    """A free extremity (hand, swing foot): a name used in C identifiers, a frame of the model and
+    the extremity point's offset inside that frame (m)."""
 
     name: str
     frame: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -61,9 +63,11 @@ class RobotConfig:
     planar: bool
     locked: dict[str, float]
     extremities: tuple[Extremity, ...]
-    sole: Sole | None
+    sole: Sole | None                 # [sole]; None: from the support link's collision geometry (ifpc.derive.sole)
     posture: dict[str, float] = field(default_factory=dict)
     text: str = ""
+    second_foot: str | None = None    # the extremity that is the other foot (double support, walking)
+    second_sole: Sole | None = None   # [second_sole]; None: the support sole mirrored in y
 
     @property
     def model_sha256(self) -> str:
@@ -150,6 +154,39 @@ def check_c_text(value: str, where: str, what: str) -> str:
     return value
 
 
+def _offset(value, where: str, key: str) -> tuple[float, float, float]:
+    """A translation [x, y, z] in metres (support_offset, an extremity's offset)."""
+    if not isinstance(value, list) or len(value) != 3:
+        raise ConfigError(f"{where}: key '{key}': expected 3 numbers [x, y, z]")
+    return tuple(_number(v, where, key, bound=10.0) for v in value)
+
+
+def _sole(table, where: str, key: str) -> Sole:
+    """A sole rectangle table around its foot's point (RF for [sole]), metres in the sole frame."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: key '{key}': expected a table {', '.join(_SOLE_KEYS)}")
+    bad = sorted(set(table) - set(_SOLE_KEYS))
+    if bad:
+        raise ConfigError(f"{where}: key '{key}.{_cut(bad[0])}': unknown key (allowed: {', '.join(_SOLE_KEYS)})")
+    missing = [k for k in _SOLE_KEYS if k not in table]
+    if missing:
+        raise ConfigError(f"{where}: key '{key}': missing '{missing[0]}'")
+    sole = Sole(*(_number(table[k], where, f"{key}.{k}", bound=10.0) for k in _SOLE_KEYS))
+    check_sole(sole, where, key)
+    return sole
+
+
+def check_sole(sole: Sole, where: str, key: str) -> None:
+    """A sole is a proper rectangle with its foot's point strictly inside (eqs. 7-8 need both)."""
+    if sole.x_front <= sole.x_back:
+        raise ConfigError(f"{where}: key '{key}.x_front': the front edge ({sole.x_front!r}) lies behind the back edge x_back ({sole.x_back!r})")
+    if sole.y_left <= sole.y_right:
+        raise ConfigError(f"{where}: key '{key}.y_left': the left edge ({sole.y_left!r}) lies right of the right edge y_right ({sole.y_right!r})")
+    if not (sole.x_back < 0.0 < sole.x_front and sole.y_right < 0.0 < sole.y_left):
+        raise ConfigError(f"{where}: key '{key}': the foot's point must lie strictly inside the sole "
+                          f"(x_back < 0 < x_front, y_right < 0 < y_left)")
+
+
 def _name_map(table, where: str, key: str) -> dict[str, float]:
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: key '{key}': expected a table of joint = value")
@@ -184,10 +221,7 @@ def load_config(path: str | Path) -> RobotConfig:
     model = _string(raw["model"], where, "model")
     model_path = resolve_model_path(model, path.parent, where)
 
-    offset = raw.get("support_offset", [0.0, 0.0, 0.0])
-    if not isinstance(offset, list) or len(offset) != 3:
-        raise ConfigError(f"{where}: key 'support_offset': expected 3 numbers [x, y, z]")
-    offset = tuple(_number(v, where, "support_offset", bound=10.0) for v in offset)
+    offset = _offset(raw.get("support_offset", [0.0, 0.0, 0.0]), where, "support_offset")
 
     planar = raw.get("planar", False)
     if not isinstance(planar, bool):
@@ -203,7 +237,7 @@ def load_config(path: str | Path) -> RobotConfig:
             raise ConfigError(f"{where}: key '{key}': expected a table with name and frame")
         bad = sorted(set(ext) - _EXTREMITY_KEYS)
         if bad:
-            raise ConfigError(f"{where}: key '{key}.{_cut(bad[0])}': unknown key (allowed: frame, name)")
+            raise ConfigError(f"{where}: key '{key}.{_cut(bad[0])}': unknown key (allowed: {', '.join(sorted(_EXTREMITY_KEYS))})")
         for sub in ("name", "frame"):
             if sub not in ext:
                 raise ConfigError(f"{where}: key '{key}': missing '{sub}'")
@@ -212,26 +246,19 @@ def load_config(path: str | Path) -> RobotConfig:
         if same is not None:
             what = "duplicate extremity name" if same == ename else f"extremity name '{ename}' gives the same C macros as"
             raise ConfigError(f"{where}: key '{key}.name': {what} '{same}'")
-        extremities.append(Extremity(ename, check_c_text(_string(ext["frame"], where, f"{key}.frame"), where, f"key '{key}.frame':")))
+        frame = check_c_text(_string(ext["frame"], where, f"{key}.frame"), where, f"key '{key}.frame':")
+        extremities.append(Extremity(ename, frame, _offset(ext.get("offset", [0.0, 0.0, 0.0]), where, f"{key}.offset")))
 
-    sole = None
-    if "sole" in raw:
-        table = raw["sole"]
-        if not isinstance(table, dict):
-            raise ConfigError(f"{where}: key 'sole': expected a table {', '.join(_SOLE_KEYS)}")
-        bad = sorted(set(table) - set(_SOLE_KEYS))
-        if bad:
-            raise ConfigError(f"{where}: key 'sole.{_cut(bad[0])}': unknown key (allowed: {', '.join(_SOLE_KEYS)})")
-        missing = [k for k in _SOLE_KEYS if k not in table]
-        if missing:
-            raise ConfigError(f"{where}: key 'sole': missing '{missing[0]}'")
-        sole = Sole(*(_number(table[k], where, f"sole.{k}", bound=10.0) for k in _SOLE_KEYS))
-        if sole.x_front <= sole.x_back:
-            raise ConfigError(f"{where}: key 'sole.x_front': the front edge ({sole.x_front!r}) lies behind the back edge x_back ({sole.x_back!r})")
-        if sole.y_left <= sole.y_right:
-            raise ConfigError(f"{where}: key 'sole.y_left': the left edge ({sole.y_left!r}) lies right of the right edge y_right ({sole.y_right!r})")
-        if not (sole.x_back < 0.0 < sole.x_front and sole.y_right < 0.0 < sole.y_left):
-            raise ConfigError(f"{where}: key 'sole': RF must lie strictly inside the sole (x_back < 0 < x_front, y_right < 0 < y_left)")
+    second_foot = None
+    if "second_foot" in raw:
+        second_foot = _string(raw["second_foot"], where, "second_foot")
+        if second_foot not in [e.name for e in extremities]:
+            have = ", ".join(e.name for e in extremities) or "none"
+            raise ConfigError(f"{where}: key 'second_foot': no extremity '{_cut(second_foot)}' (have: {have})")
+    sole = _sole(raw["sole"], where, "sole") if "sole" in raw else None
+    second_sole = _sole(raw["second_sole"], where, "second_sole") if "second_sole" in raw else None
+    if second_sole is not None and second_foot is None:
+        raise ConfigError(f"{where}: key 'second_sole': needs 'second_foot' (the extremity that is the other foot)")
 
     return RobotConfig(
         path=path.resolve(),
@@ -247,4 +274,6 @@ def load_config(path: str | Path) -> RobotConfig:
         sole=sole,
         posture=_name_map(raw.get("posture", {}), where, "posture"),
         text=text,
+        second_foot=second_foot,
+        second_sole=second_sole,
     )

@@ -14,17 +14,16 @@ moves it by `placement * motion(axis, q)` from the parent body's frame.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..conventions import Sole
 from .config import ConfigError, RobotConfig, check_c_text, shown_key
+from .native import native_stderr
+from .sole import mirrored, sole_from_geometry
 
 _REVOLUTE = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ": (0, 0, 1)}
 _UNBOUNDED = {"JointModelRUBX": (1, 0, 0), "JointModelRUBY": (0, 1, 0), "JointModelRUBZ": (0, 0, 1)}
@@ -108,6 +107,17 @@ class JointInfo:
 
 
 @dataclass(frozen=True)
+class Feet:
+    """The soles: the support sole around RF (from the config, else the support link's collision
+    geometry, else None and why), and the second foot's extremity and sole when there is one."""
+
+    sole: Sole | None
+    sole_source: str
+    second_foot: str | None = None
+    second_sole: Sole | None = None
+
+
+@dataclass(frozen=True)
 class Tree:
     """The tree re-rooted at S, bodies in topological order (parents before children)."""
 
@@ -117,6 +127,7 @@ class Tree:
     base: Frame
     extremities: dict[str, Frame]
     chains: dict[str, tuple[int, ...]]  # extremity -> body indices from B (exclusive) down to it
+    feet: Feet = Feet(None, "none")
 
     @property
     def joint_names(self) -> list[str]:
@@ -198,23 +209,6 @@ def _add_root_sites(model, path: Path) -> None:
         w, x, y, z = (float(v) for v in site.get("quat", "1 0 0 0").split())
         R = pin.Quaternion(w, x, y, z).normalized().matrix()
         model.addFrame(pin.Frame(name, 0, 0, pin.SE3(R, pos), pin.FrameType.OP_FRAME))
-
-
-@contextlib.contextmanager
-def native_stderr(sink: list[str]):
-    """Capture what C++ libraries (urdfdom, console_bridge) write to file descriptor 2 while the
-    block runs, and append it to `sink`, so a parse failure is one line and not their chatter."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            sink.append(tmp.read().decode(errors="replace"))
 
 
 def _first_line(*texts: str) -> str:
@@ -453,6 +447,7 @@ def build_tree(config: RobotConfig) -> Tree:
     for i, ext in enumerate(config.extremities):
         key = f"extremity[{i}].frame"
         fr = tree_frame(ext.frame, key)
+        fr = Frame(fr.name, fr.body, fr.pose * Pose(np.eye(3), np.asarray(ext.offset, float)))
         chain = []
         b = fr.body
         while b != base.body:
@@ -466,7 +461,14 @@ def build_tree(config: RobotConfig) -> Tree:
             raise ConfigError(f"{where}: key '{key}': '{ext.frame}' is rigidly attached to base '{config.base_frame}': no joint moves it")
         extremities[ext.name] = fr
         chains[ext.name] = tuple(reversed(chain))
-    tree = Tree(tuple(bodies), tuple(joints), support, base, extremities, chains)
+    sole, sole_source = config.sole, "config [sole]"
+    if sole is None:
+        sole, why = sole_from_geometry(config)
+        sole_source = "collision geometry of the support link" if sole is not None else f"none: {why}"
+    second_sole = config.second_sole if config.second_sole is not None else (
+        mirrored(sole) if config.second_foot is not None and sole is not None else None)
+    tree = Tree(tuple(bodies), tuple(joints), support, base, extremities, chains,
+                Feet(sole, sole_source, config.second_foot, second_sole))
     if config.planar:
         check_planar(tree, where)
     return tree

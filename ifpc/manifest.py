@@ -26,11 +26,13 @@ class ManifestError(ValueError):
 
 @dataclass(frozen=True)
 class Extremity:
-    """A free extremity: its config name, its model frame and the theta indices of its chain B -> frame."""
+    """A free extremity: its config name, its model frame, the theta indices of its chain B -> frame,
+    and the extremity point's offset inside the frame (m)."""
 
     name: str
     frame: str
     joints: tuple[int, ...]
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -47,8 +49,10 @@ class Robot:
     theta_min: tuple[float, ...]   # -inf where unbounded
     theta_max: tuple[float, ...]   # +inf where unbounded
     posture: tuple[float, ...]     # config [posture], 0 elsewhere
-    sole: Sole | None
+    sole: Sole | None              # the support sole around RF (config [sole] or collision geometry)
     extremities: tuple[Extremity, ...]
+    second_foot: str | None = None  # the extremity that is the other foot
+    second_sole: Sole | None = None
 
     @property
     def ne(self) -> int:
@@ -136,7 +140,10 @@ class Manifest:
                 theta_max=tuple(math.inf if v is None else v for v in r["theta_max"]),
                 posture=tuple(r["posture"]),
                 sole=None if r["sole"] is None else Sole(**r["sole"]),
-                extremities=tuple(Extremity(e["name"], e["frame"], tuple(e["joints"])) for e in r["extremities"]),
+                extremities=tuple(Extremity(e["name"], e["frame"], tuple(e["joints"]), tuple(e["offset"]))
+                                  for e in r["extremities"]),
+                second_foot=r["second_foot"],
+                second_sole=None if r["second_sole"] is None else Sole(**r["second_sole"]),
             )
             functions, terms = [], None
             for f in doc["functions"]:
@@ -180,7 +187,10 @@ class Manifest:
                 "theta_max": [None if math.isinf(v) else v for v in r.theta_max],
                 "posture": list(r.posture),
                 "sole": None if r.sole is None else r.sole.as_dict(),
-                "extremities": [{"name": e.name, "frame": e.frame, "joints": list(e.joints)} for e in r.extremities],
+                "second_foot": r.second_foot,
+                "second_sole": None if r.second_sole is None else r.second_sole.as_dict(),
+                "extremities": [{"name": e.name, "frame": e.frame, "joints": list(e.joints), "offset": list(e.offset)}
+                                for e in r.extremities],
             },
             "functions": [
                 {"name": f.name, "inputs": list(f.inputs),

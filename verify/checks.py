@@ -158,7 +158,7 @@ def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: flo
         config.model_path, joint_names=model.joint_names, locked=config.locked,
         support_frame=config.support_frame, support_offset=config.support_offset,
         base_frame=config.base_frame, extremities={e.name: e.frame for e in config.extremities},
-        planar=config.planar)
+        extremity_offsets={e.name: e.offset for e in config.extremities}, planar=config.planar)
     rep = Report("Pinocchio (free-flyer model, support-foot constraint eliminated)", tol, budget=budget)
     if abs(model.mass - ref.mass) > rep.tol_of("mass") * ref.mass:
         rep.problems.append(f"mass {model.mass!r} != Pinocchio {ref.mass!r}")

@@ -127,7 +127,7 @@ class PinocchioReference:
     """Exact numerical reference of the IFPC model terms (see module docstring)."""
 
     def __init__(self, model_path, *, joint_names, locked, support_frame, support_offset, base_frame,
-                 extremities, planar, g0=9.81):
+                 extremities, planar, g0=9.81, extremity_offsets=None):
         self.model_path = Path(model_path)
         model = _load_free_flyer_model(self.model_path)
         self.g0 = float(g0)
@@ -177,11 +177,9 @@ class PinocchioReference:
         s_fid = self._find_frame(model, support_frame, "support_frame")
         base_fid_model = self._find_frame(model, base_frame, "base_frame")
         ext_fid_model = {k: self._find_frame(model, v, f"extremity {k!r}") for k, v in dict(extremities).items()}
-        off = np.asarray(support_offset, dtype=float).reshape(3)
-        sf = model.frames[s_fid]
-        placement = sf.placement * pin.SE3(np.eye(3), off)
-        self._s_fid = model.addFrame(pin.Frame(_SUPPORT_FRAME_NAME, sf.parentJoint, s_fid, placement,
-                                               pin.FrameType.OP_FRAME))
+        self._s_fid = self._offset_frame(model, s_fid, support_offset, _SUPPORT_FRAME_NAME)
+        for k, offset in dict(extremity_offsets or {}).items():   # the extremity point moved inside its frame
+            ext_fid_model[k] = self._offset_frame(model, ext_fid_model[k], offset, f"__ifpc_extremity_{k}__")
         self._b_fid = base_fid_model
         self._e_fid = ext_fid_model
         self.support_frame, self.base_frame = support_frame, base_frame
@@ -205,6 +203,13 @@ class PinocchioReference:
             self._chains[k] = sorted(self._theta_of_jid[j] for j in chain if j in self._theta_of_jid)
 
     # ------------------------------------------------------------------ utils
+    @staticmethod
+    def _offset_frame(model, fid, offset, name):
+        """A new frame at `offset` (3,) in frame fid's axes, on the same joint; returns its id."""
+        f = model.frames[fid]
+        placement = f.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float).reshape(3))
+        return model.addFrame(pin.Frame(name, f.parentJoint, fid, placement, pin.FrameType.OP_FRAME))
+
     def _find_frame(self, model, name, what):
         cands = [i for i, f in enumerate(model.frames) if f.name == name]
         if not cands:
