@@ -9,6 +9,8 @@ command -v cc >/dev/null 2>&1 || need_apt+=(gcc)
 command -v g++ >/dev/null 2>&1 || need_apt+=(g++)
 command -v clang >/dev/null 2>&1 || need_apt+=(clang)
 command -v cmake >/dev/null 2>&1 || need_apt+=(cmake)
+# callgrind instruction counts of the speed benchmarks (benchmarks/speed_table.py, tests/benchmarks)
+command -v valgrind >/dev/null 2>&1 || need_apt+=(valgrind)
 # Cortex-M4F cross compiler and its C library (firmware/cross_compile.py, tests/firmware)
 if ! command -v arm-none-eabi-gcc >/dev/null 2>&1; then
   need_apt+=(gcc-arm-none-eabi libnewlib-arm-none-eabi)
