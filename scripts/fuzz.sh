@@ -8,7 +8,7 @@
 #       crash inputs go to build/fuzz/<folder>/artifacts/
 #
 # <folder> is a generated folder name (hrp2_sagittal, talos_rf). CC overrides the compiler (clang by default).
-# FUZZ_CFLAGS adds compile flags to every build, e.g. FUZZ_CFLAGS=-DFUZZ_KNOWN_BUGS=7 (README.md, known bugs).
+# FUZZ_CFLAGS adds compile flags to every build, e.g. FUZZ_CFLAGS=-DFUZZ_SELFTEST=3 (fuzz_tick.c).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CC="${CC:-clang}"

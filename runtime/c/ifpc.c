@@ -5,6 +5,7 @@
 #include "ifpc_linalg.h"
 
 #include <math.h>
+#include <string.h>
 
 #define NJ IFPC_NJ
 #define NT IFPC_NT
@@ -33,10 +34,45 @@ static const int rows6[NT] = {0, 2, 4};
 static const int rows6[NT] = {0, 1, 2, 3, 4, 5};
 #endif
 
+/* X(r) for every row r < NT of a wrench, as NT separate statements: accumulators named after r stay in registers. */
+#if IFPC_PLANAR
+#define NT_EACH(X) X(0) X(1) X(2)
+#define NT_EACH_R(X, R) X(R, 0) X(R, 1) X(R, 2)
+#else
+#define NT_EACH(X) X(0) X(1) X(2) X(3) X(4) X(5)
+#define NT_EACH_R(X, R) X(R, 0) X(R, 1) X(R, 2) X(R, 3) X(R, 4) X(R, 5)
+#endif
+/* NT_EACH_R(X, R): X(R, v) for every v < NT, inside an NT_EACH (R is then a constant: v >= R folds). */
+
 /* -- small helpers ----------------------------------------------------------- */
 
-/* 1 if the n values are all finite. */
-static int all_finite(int n, const ifpc_real *x) { return ifpc_la_all_finite(n, x); }
+/* sum_k a[k] b[k], k < n, in two interleaved partial sums. */
+static ifpc_real dot_n(int n, const ifpc_real *a, const ifpc_real *b)
+{
+    ifpc_real s0 = IFPC_C(0.0), s1 = IFPC_C(0.0);
+    int k;
+    for (k = 0; k + 2 <= n; k += 2) {
+        s0 += a[k] * b[k];
+        s1 += a[k + 1] * b[k + 1];
+    }
+    if (k < n)
+        s0 += a[k] * b[k];
+    return s0 + s1;
+}
+
+/* 1 if the n values are all finite: ifpc_la_all_finite, here to be inlined with the constant sizes of its calls. */
+static int all_finite(int n, const ifpc_real *x)
+{
+    ifpc_real s0 = IFPC_C(0.0), s1 = IFPC_C(0.0);
+    int i;
+    for (i = 0; i + 2 <= n; i += 2) {
+        s0 += x[i] - x[i]; /* +0 if finite, NaN for NaN and +-Inf */
+        s1 += x[i + 1] - x[i + 1];
+    }
+    if (i < n)
+        s0 += x[i] - x[i];
+    return s0 + s1 == IFPC_C(0.0);
+}
 
 /* c = a b for 4 x 4 homogeneous matrices. */
 static void pose_mul(const ifpc_real *a, const ifpc_real *b, ifpc_real *c)
@@ -176,6 +212,83 @@ static void make_groups(ifpc_state_t *st, int ph, const int *use)
 #endif
 }
 
+#if NE > 0
+/* The joints of group gi of phase ph as a tree (see ifpc_state_t): the chains of its extremities, from B
+   outwards, are paths that share a common prefix (the joints near B); parents come before children in the
+   local order. dense = 1, or chains that do not share a prefix: one dense path through all its joints. */
+static void make_paths(ifpc_state_t *st, int ph, int gi, int dense)
+{
+    int ne = st->group_ne[ph][gi], n = 0, s, t, a, b, k, local[NJ];
+    int *order = st->group_order[ph][gi], *depth = st->group_depth[ph][gi], *slot = st->group_slot[ph][gi];
+    int *np = st->group_np[ph][gi];
+    for (k = 0; k < NJ; ++k)
+        local[k] = -1;
+    for (s = 0; s < ne; ++s) {
+        int e = st->group_ext[ph][gi][s];
+        for (a = 0; a < ext_nc[e]; ++a) {
+            int j = ext_joints[e][a];
+            if (local[j] < 0) {
+                local[j] = n;
+                order[n] = j;
+                depth[n] = a;
+                slot[n] = s;
+                ++n;
+            }
+            st->group_path[ph][gi][s][a] = local[j];
+        }
+        np[s] = ext_nc[e];
+    }
+    for (s = 0; s < ne; ++s)
+        for (t = 0; t < ne; ++t) {
+            const int *ps = st->group_path[ph][gi][s], *pt = st->group_path[ph][gi][t];
+            int c;
+            for (c = 0; c < np[s] && c < np[t]; ++c)
+                if (ps[c] != pt[c])
+                    break;
+            st->group_common[ph][gi][s][t] = c;
+            for (a = 0; a < np[s]; ++a)
+                for (b = 0; b < np[t]; ++b)
+                    if (ps[a] == pt[b] && (a != b || a >= c))
+                        dense = 1; /* a joint shared off the common prefix: not a tree */
+        }
+    if (dense) {
+        for (k = 0; k < n; ++k) {
+            depth[k] = k;
+            slot[k] = 0;
+        }
+        for (s = 0; s < ne; ++s) {
+            np[s] = n;
+            for (k = 0; k < n; ++k)
+                st->group_path[ph][gi][s][k] = k;
+            for (t = 0; t < ne; ++t)
+                st->group_common[ph][gi][s][t] = n;
+        }
+    }
+    /* the elimination order of M = L^T D L: by decreasing depth (descendants are deeper), branches interleaved */
+    for (a = NJ - 1, b = 0; a >= 0; --a)
+        for (k = n - 1; k >= 0; --k)
+            if (depth[k] == a)
+                st->group_elim[ph][gi][b++] = k;
+}
+
+/* 1 if the mass matrix mm vanishes between every two joints of group gi of phase ph that are not ancestor and
+   descendant in its tree (joints that no chain holds together: D11_ij = 0 on a kinematic tree). */
+static int tree_fits(const ifpc_state_t *st, int ph, int gi, const ifpc_real *mm)
+{
+    const int *order = st->group_order[ph][gi], *depth = st->group_depth[ph][gi], *slot = st->group_slot[ph][gi];
+    int n = st->group_nj[ph][gi], k, l;
+    for (k = 0; k < n; ++k) {
+        const int *path = st->group_path[ph][gi][slot[k]];
+        for (l = 0; l < k; ++l) {
+            int ancestor = depth[l] < depth[k] && path[depth[l]] == l;
+            if (!ancestor && (mm[order[k] * NJ + order[l]] != IFPC_C(0.0) || mm[order[l] * NJ + order[k]] != IFPC_C(0.0)))
+                return 0;
+        }
+    }
+    return 1;
+}
+#endif
+
 int ifpc_init(ifpc_state_t *st, ifpc_real dt, int second_foot)
 {
     char role[NJ]; /* 0 free, 1 support, 2 in an extremity chain */
@@ -246,8 +359,46 @@ int ifpc_init(ifpc_state_t *st, ifpc_real dt, int second_foot)
     if (second_foot >= 0)
         use[second_foot] = 0;
     make_groups(st, IFPC_DOUBLE, use);
+#if NE > 0
+    {
+        /* the groups as trees, checked against D11 at a second configuration and at the posture (last: st->terms
+           is then the posture's, as ifpc_ref_hold expects) */
+        ifpc_real th[NJ];
+        int ph, gi, pass;
+        for (ph = 0; ph < 2; ++ph)
+            for (gi = 0; gi < st->n_groups[ph]; ++gi)
+                make_paths(st, ph, gi, 0);
+        for (j = 0; j < NJ; ++j) {
+            th[j] = posture_default[j] + IFPC_C(0.05) * (ifpc_real)(j % 7 - 3);
+            th[j] = th[j] < theta_min[j] ? theta_min[j] : th[j] > theta_max[j] ? theta_max[j] : th[j];
+        }
+        for (pass = 0; pass < 2; ++pass) {
+            if (IFPC_TERMS(pass ? posture_default : th, zero, &st->terms) != 0)
+                return IFPC_BAD_MODEL;
+            for (ph = 0; ph < 2; ++ph)
+                for (gi = 0; gi < st->n_groups[ph]; ++gi)
+                    if (!tree_fits(st, ph, gi, st->terms.mass_matrix))
+                        make_paths(st, ph, gi, 1);
+        }
+    }
+#endif
     st->magic = IFPC_MAGIC;
     return IFPC_OK;
+}
+
+/* Keeps what ifpc_ref_hold reads of an accepted measurement's terms (the terms themselves are scratch). */
+static void keep_measured(ifpc_state_t *st, const ifpc_terms_t *t)
+{
+    int e, k;
+    for (k = 0; k < 3; ++k)
+        st->com_meas[k] = t->com[k];
+    for (e = 0; e < NE1; ++e)
+        for (k = 0; k < 16; ++k)
+#if NE > 0
+            st->ext_pose_meas[e][k] = t->ext_pose[e][k];
+#else
+            st->ext_pose_meas[e][k] = (k % 5 == 0) ? IFPC_C(1.0) : IFPC_C(0.0);
+#endif
 }
 
 int ifpc_reset(ifpc_state_t *st, const ifpc_real *theta, const ifpc_real *dtheta)
@@ -275,7 +426,7 @@ int ifpc_reset(ifpc_state_t *st, const ifpc_real *theta, const ifpc_real *dtheta
         st->theta_ref[j] = theta[j];
         st->dtheta_ref[j] = dtheta[j];
         st->ddtheta_ref[j] = IFPC_C(0.0);
-        st->tau[j] = st->terms.bias[j] + st->terms.gravity[j];
+        st->tau[j] = IFPC_TORQUE ? st->terms.bias[j] + st->terms.gravity[j] : IFPC_C(0.0);
     }
     for (r = 0; r < NT; ++r) {
         st->h_prev[r] = st->terms.momentum[r];
@@ -284,6 +435,7 @@ int ifpc_reset(ifpc_state_t *st, const ifpc_real *theta, const ifpc_real *dtheta
     }
     for (j = 0; j < 16; ++j)
         st->foot_contact[j] = (j % 5 == 0) ? IFPC_C(1.0) : IFPC_C(0.0);
+    keep_measured(st, &st->terms);
     st->phase = IFPC_SINGLE;
     st->ticks = 0;
     st->ready = 1;
@@ -291,12 +443,12 @@ int ifpc_reset(ifpc_state_t *st, const ifpc_real *theta, const ifpc_real *dtheta
 }
 
 /* iiQ (eq. 5) from the com and the integral of h_S: linear rows m_T r_G, angular rows the integral. */
-static void measured_iiq(const ifpc_terms_t *t, const ifpc_real *int_h, ifpc_real *iiq)
+static void measured_iiq(const ifpc_real *com, const ifpc_real *int_h, ifpc_real *iiq)
 {
     int r;
     for (r = 0; r < NT; ++r) {
         int k = rows6[r];
-        iiq[r] = k < 3 ? IFPC_MASS * t->com[k] : int_h[r];
+        iiq[r] = k < 3 ? IFPC_MASS * com[k] : int_h[r];
     }
 }
 
@@ -306,7 +458,7 @@ void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref)
     if (!st || !ref)
         return;
     ref->phase = st->phase;
-    measured_iiq(&st->terms, st->int_h, ref->iiQ);
+    measured_iiq(st->com_meas, st->int_h, ref->iiQ);
     for (r = 0; r < NT; ++r) {
         ref->Q[r] = IFPC_C(0.0);
         ref->iQ[r] = IFPC_C(0.0);
@@ -314,7 +466,7 @@ void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref)
     for (e = 0; e < NE1; ++e) {
         for (k = 0; k < 16; ++k)
 #if NE > 0
-            ref->ext_pose[e][k] = st->terms.ext_pose[e][k];
+            ref->ext_pose[e][k] = st->ext_pose_meas[e][k];
 #else
             ref->ext_pose[e][k] = (k % 5 == 0) ? IFPC_C(1.0) : IFPC_C(0.0);
 #endif
@@ -415,26 +567,43 @@ static ifpc_real limit_acc(const ifpc_gains_t *g, const ifpc_ref_t *ref, const i
 }
 
 #if NE > 0
-/* Rows of one extremity: b = uP - J' dtheta (eqs. 16-17) and the pose error; J rows written to a (n columns = joints). */
+/* Rows of one extremity e: b = uP - J' dtheta (eqs. 16-17) and the pose error; J over the p joints of theta indices
+   cols[q] (a path of its group) into a, element (r, q) at a[r * rs + q * qs]. */
 static void ext_task(const ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *dtheta, int e,
-                     const int *joints, int n, ifpc_real *a, ifpc_real *b, ifpc_real *err)
+                     const int *cols, int p, ifpc_real *a, int rs, int qs, ifpc_real *b, ifpc_real *err)
 {
     const ifpc_terms_t *t = &st->terms;
-    ifpc_real e6[6], v[NT];
-    int r, c;
+    const int *cj = ext_joints[e];
+    ifpc_real e6[6];
+    int r, c, q, nc = ext_nc[e];
     pose_error(ref->ext_pose[e], t->ext_pose[e], e6);
     for (r = 0; r < NT; ++r) {
         const ifpc_real *jr = &t->ext_jac[e][r * NJ];
-        ifpc_real s = IFPC_C(0.0);
-        for (c = 0; c < ext_nc[e]; ++c)
-            s += jr[ext_joints[e][c]] * dtheta[ext_joints[e][c]];
-        v[r] = s;
-        for (c = 0; c < n; ++c)
-            a[r * n + c] = jr[joints[c]];
+        ifpc_real v = IFPC_C(0.0);
+        if (cols == cj) { /* the path is the chain: J dtheta along the gather */
+            for (q = 0; q < p; ++q) {
+                const ifpc_real jq = jr[cj[q]];
+                a[r * rs + q * qs] = jq;
+                v += jq * dtheta[cj[q]];
+            }
+        } else {
+            for (c = 0; c < nc; ++c)
+                v += jr[cj[c]] * dtheta[cj[c]];
+            for (q = 0; q < p; ++q)
+                a[r * rs + q * qs] = jr[cols[q]];
+        }
         err[r] = e6[rows6[r]];
-        b[r] = ref->ext_acc[e][r] + g->kP_v[e][r] * (ref->ext_vel[e][r] - v[r]) + g->kP_p[e][r] * err[r] -
+        b[r] = ref->ext_acc[e][r] + g->kP_v[e][r] * (ref->ext_vel[e][r] - v) + g->kP_p[e][r] * err[r] -
                t->ext_jdot_dtheta[e][r];
     }
+}
+
+/* The theta indices of the path of slot s of group gi of phase ph: its extremity's chain (a tree), or the
+   group's joints (one dense path). */
+static const int *path_cols(const ifpc_state_t *st, int ph, int gi, int s)
+{
+    const int e = st->group_ext[ph][gi][s];
+    return st->group_np[ph][gi][s] == ext_nc[e] ? ext_joints[e] : st->group_order[ph][gi];
 }
 #endif
 
@@ -491,6 +660,7 @@ typedef struct {
     ifpc_real iiq[NT];           /* measured eq. 5 term */
     ifpc_real iii[NT];           /* integral of iiQ_ref - iiQ since reset, up to this tick */
     ifpc_real uf[NT];            /* commanded inertial wrench, eq. 20 */
+    ifpc_real d21dd[NT];         /* D21 ddtheta before the support stage (support joints at 0) */
     ifpc_real dd[NJ];            /* joint accelerations of this tick, filled stage by stage */
     ifpc_real contact[16];       /* double support: pose in S of the second foot when double support began */
 } tick_t;
@@ -541,7 +711,13 @@ static int tick_begin(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *
         tk->dd[j] = IFPC_C(0.0);
     for (j = 0; j < 16; ++j)
         tk->contact[j] = IFPC_C(0.0);
-    clear_out(out);
+    /* the outputs a successful tick may leave unwritten (the stages write every other one; an error clears all) */
+    memset(out->ext_err, 0, sizeof out->ext_err);
+    memset(out->closure_vel, 0, sizeof out->closure_vel);
+    memset(out->base_err, 0, sizeof out->base_err);
+#if !IFPC_TORQUE
+    memset(out->tau, 0, sizeof out->tau);
+#endif
     out->rcond_ext = IFPC_C(1.0);
     return IFPC_OK;
 }
@@ -554,7 +730,7 @@ static void tick_force_pid(const ifpc_state_t *st, const ifpc_gains_t *g, const 
     int r;
     for (r = 0; r < NT; ++r)
         tk->int_h[r] = st->int_h[r] + IFPC_C(0.5) * dt * (st->h_prev[r] + t->momentum[r]);
-    measured_iiq(t, tk->int_h, tk->iiq);
+    measured_iiq(t->com, tk->int_h, tk->iiq);
     for (r = 0; r < NT; ++r) {
         ifpc_real e2 = ref->iiQ[r] - tk->iiq[r];
         tk->iii[r] = st->iii_err[r] + dt * e2;
@@ -573,58 +749,275 @@ static void tick_posture(const ifpc_state_t *st, const ifpc_gains_t *g, const if
     }
 }
 
+#if NE > 0
+/* y[n] -= f x[n] (x and y do not overlap), by pairs. */
+static void sub_scaled(int n, ifpc_real f, const ifpc_real *restrict x, ifpc_real *restrict y)
+{
+    int k;
+    for (k = 0; k + 2 <= n; k += 2) {
+        y[k] -= f * x[k];
+        y[k + 1] -= f * x[k + 1];
+    }
+    if (k < n)
+        y[k] -= f * x[k];
+}
+
+/* The null-space target dd0 (posture PD plus joint-limit push) and column scale of each local joint of a group. */
+static void group_targets(const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta, const ifpc_real *dtheta,
+                          const int *order, int n, ifpc_real *dd0, ifpc_real *sc)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        int j = order[k];
+        dd0[k] = posture_acc(g, ref, theta, dtheta, j) + limit_acc(g, ref, theta, j, &sc[k]);
+    }
+}
+
+/* A redundant group (more joints n than task rows m), see ifpc_gains_t: of all the solutions of J ddtheta = b, the
+   one closest to dd0 in the metric W = S^-1 M S^-1,
+       ddtheta = dd0 + S M^-1 S J^T y,  (K + lambda^2 I) y = b - J dd0,  K = J S M^-1 S J^T  (M = I: plain metric),
+   which is ifpc_la_solve_damped's minimum-norm solution for A = J S L_c^-T, M = L_c L_c^T (A A^T = K). The tree of
+   the group (ifpc_state_t) keeps the factors of M as sparse as M: Featherstone's M = L^T D L, L unit lower
+   triangular over the ancestors only, eliminated from the leaves up (deepest joints first, the branches
+   interleaved). The rows of extremity s live on its path, so C_s = L^-T S J_s^T is a unit triangular solve over
+   the path; with B_s = D^-1/2 C_s, K's blocks are B_s^T B_t over the common prefix of two paths (exactly
+   symmetric), and ddtheta - dd0 = S L^-1 D^-1/2 (sum_s B_s y_s). C_s and B_s are stored position-major (element
+   (q, r) of the path position q and task row r at q NT + r). */
+static int group_redundant(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta,
+                           const ifpc_real *dtheta, tick_t *tk, ifpc_out_t *out, int gi)
+{
+    const ifpc_terms_t *t = tk->t;
+    const int ph = tk->ph, ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT;
+    const int *order = st->group_order[ph][gi], *depth = st->group_depth[ph][gi], *slot = st->group_slot[ph][gi];
+    const int *np = st->group_np[ph][gi], *elim = st->group_elim[ph][gi];
+    ifpc_real *dd0 = st->lv, *sc = st->lv + NJ, *w = st->lv + 2 * NJ, *sd = st->lv + 3 * NJ; /* sd: D^-1/2 */
+    ifpc_real *l = st->chol, *kk = st->work, *rhs = st->b, *y = st->x;
+    int off[NE1], metric = g->inertia_weighted, s, u, k, q, q2, r, c, pmax = 0;
+    ifpc_la_info_t info;
+    group_targets(g, ref, theta, dtheta, order, n, dd0, sc);
+    /* task rows: C_s = (S J_s)^T over the path, rhs = b - J dd0 */
+    for (s = 0, c = 0; s < ne; ++s) {
+        const int e = st->group_ext[ph][gi][s], *path = st->group_path[ph][gi][s], p = np[s];
+        ifpc_real *bs = st->a + c, *rs = rhs + s * NT;
+        off[s] = c;
+        c += p * NT;
+        pmax = p > pmax ? p : pmax;
+        ext_task(st, g, ref, dtheta, e, path_cols(st, ph, gi, s), p, bs, 1, NT, rs, out->ext_err[e]);
+        {
+#define R_DECL(v) ifpc_real j##v = IFPC_C(0.0);
+#define R_ACC(v) j##v += bq[v] * d;
+#define R_SCALE(v) bq[v] *= f;
+#define R_PUT(v) rs[v] -= j##v;
+            NT_EACH(R_DECL)
+            for (q = 0; q < p; ++q) {
+                const ifpc_real d = dd0[path[q]], f = sc[path[q]];
+                ifpc_real *bq = bs + q * NT;
+                NT_EACH(R_ACC)
+                NT_EACH(R_SCALE)
+            }
+            NT_EACH(R_PUT)
+#undef R_DECL
+#undef R_ACC
+#undef R_SCALE
+#undef R_PUT
+        }
+    }
+    if (metric) {
+        /* M = D11 + diag(armature) over the ancestors of each local joint: row k of l holds its depth[k] entries,
+           then its diagonal */
+        for (k = 0; k < n; ++k) {
+            const int j = order[k], d = depth[k], *cols = path_cols(st, ph, gi, slot[k]);
+            const ifpc_real *mj = t->mass_matrix + j * NJ;
+            ifpc_real *row = l + k * NJ;
+            for (q = 0; q < d; ++q)
+                row[q] = mj[cols[q]];
+            row[d] = mj[j] + g->armature[j];
+        }
+        /* M = L^T D L: eliminate each joint after all its descendants; row k then holds L_k. and 1 / D_k */
+        for (c = 0; c < n; ++c) {
+            const int kq = elim[c], d = depth[kq], *path = st->group_path[ph][gi][slot[kq]];
+            ifpc_real *row = l + kq * NJ, hk[NJ], inv;
+            if (!(row[d] > IFPC_C(0.0))) {
+                metric = 0; /* D11 is positive definite: the plain metric otherwise */
+                break;
+            }
+            inv = IFPC_C(1.0) / row[d];
+            row[d] = inv;
+            for (q = 0; q < d; ++q) {
+                hk[q] = row[q];
+                row[q] *= inv;
+            }
+            for (q = 0; q < d; ++q) /* the ancestor at depth q: its row has q entries, then its diagonal */
+                sub_scaled(q + 1, row[q], hk, l + path[q] * NJ);
+        }
+    }
+    if (metric) {
+        /* C_s = L^-T C_s over each path, deepest position first (unit diagonal), the slots interleaved */
+        for (q = pmax - 1; q >= 0; --q)
+            for (s = 0; s < ne; ++s) {
+                const int *path = st->group_path[ph][gi][s], p = np[s];
+                ifpc_real *bs = st->a + off[s], *bq = bs + q * NT;
+                if (q >= p)
+                    continue;
+                {
+#define Z_DECL(v) ifpc_real z##v = bq[v];
+#define Z_SUB(v) z##v -= f * b2[v];
+#define Z_PUT(v) bq[v] = z##v;
+                    NT_EACH(Z_DECL)
+                    for (q2 = q + 1; q2 < p; ++q2) {
+                        const ifpc_real f = l[path[q2] * NJ + q], *b2 = bs + q2 * NT; /* L_(q2, q) */
+                        NT_EACH(Z_SUB)
+                    }
+                    NT_EACH(Z_PUT)
+#undef Z_DECL
+#undef Z_SUB
+#undef Z_PUT
+                }
+            }
+        /* B_s = D^-1/2 C_s: K = B^T B, symmetric to the last bit */
+        for (k = 0; k < n; ++k)
+            sd[k] = IFPC_SQRT(l[k * NJ + depth[k]]);
+        for (s = 0; s < ne; ++s) {
+            const int *path = st->group_path[ph][gi][s];
+            ifpc_real *bs = st->a + off[s];
+            for (q = 0; q < np[s]; ++q) {
+                ifpc_real *bq = bs + q * NT;
+                const ifpc_real f = sd[path[q]];
+#define S_SCALE(v) bq[v] *= f;
+                NT_EACH(S_SCALE)
+#undef S_SCALE
+            }
+        }
+    }
+    /* K = B^T B by blocks, B_s = D^-1/2 C_s, one row of a block at a time in registers; a diagonal block by its upper
+       triangle (row R over the columns v >= R, constants of the unrolled code), mirrored: K is symmetric */
+    for (s = 0; s < ne; ++s) {
+        const ifpc_real *bs = st->a + off[s];
+        const int p = np[s];
+        ifpc_real *kd = kk + s * NT * m + s * NT;
+#define KD_DECL(R, v) ifpc_real k##v = IFPC_C(0.0);
+#define KD_ACC(R, v) if ((v) >= (R)) k##v += f * bq[v];
+#define KD_PUT(R, v) if ((v) >= (R)) { kd[(R) * m + (v)] = k##v; kd[(v) * m + (R)] = k##v; }
+#define KD_ROW(R) { \
+            NT_EACH_R(KD_DECL, R) \
+            for (q = 0; q < p; ++q) { \
+                const ifpc_real f = bs[q * NT + (R)], *bq = bs + q * NT; \
+                NT_EACH_R(KD_ACC, R) \
+            } \
+            NT_EACH_R(KD_PUT, R) \
+        }
+        NT_EACH(KD_ROW)
+#undef KD_DECL
+#undef KD_ACC
+#undef KD_PUT
+#undef KD_ROW
+    }
+    for (s = 0; s < ne; ++s)
+        for (u = s + 1; u < ne; ++u) {
+            const ifpc_real *bs = st->a + off[s], *bu = st->a + off[u];
+            const int cp = st->group_common[ph][gi][s][u];
+            for (r = 0; r < NT; ++r) {
+                ifpc_real *kr = kk + (s * NT + r) * m + u * NT;
+#define K_DECL(v) ifpc_real k##v = IFPC_C(0.0);
+#define K_ACC(v) k##v += f * bq[v];
+#define K_PUT(v) kr[v] = k##v;
+#define K_MIRROR(v) kk[(u * NT + v) * m + s * NT + r] = k##v;
+                NT_EACH(K_DECL)
+                for (q = 0; q < cp; ++q) {
+                    const ifpc_real f = bs[q * NT + r], *bq = bu + q * NT;
+                    NT_EACH(K_ACC)
+                }
+                NT_EACH(K_PUT)
+                NT_EACH(K_MIRROR) /* the block below the diagonal */
+#undef K_DECL
+#undef K_ACC
+#undef K_PUT
+#undef K_MIRROR
+            }
+        }
+    if (ifpc_la_gram_solve_damped(m, kk, rhs, y, g->rcond_ext, kk + m * m, &info))
+        return IFPC_NUMERIC;
+    if (info.damped)
+        tk->flags |= IFPC_FLAG_EXT_DAMPED;
+    if (info.rcond < out->rcond_ext)
+        out->rcond_ext = info.rcond;
+    /* w = D^-1/2 B y, then L^-1 w from the root down (unit diagonal) */
+    for (k = 0; k < n; ++k)
+        w[k] = IFPC_C(0.0);
+    for (s = 0; s < ne; ++s) {
+        const int *path = st->group_path[ph][gi][s];
+        const ifpc_real *bs = st->a + off[s], *ys = y + s * NT;
+        for (q = 0; q < np[s]; ++q) {
+            const ifpc_real *bq = bs + q * NT;
+            ifpc_real v = IFPC_C(0.0);
+#define W_ACC(v_) v += bq[v_] * ys[v_];
+            NT_EACH(W_ACC)
+#undef W_ACC
+            w[path[q]] += v;
+        }
+    }
+    if (metric)
+        for (k = 0; k < n; ++k) {
+            const int d = depth[k], *path = st->group_path[ph][gi][slot[k]];
+            const ifpc_real *row = l + k * NJ;
+            ifpc_real v = w[k] * sd[k];
+            for (q = 0; q < d; ++q)
+                v -= row[q] * w[path[q]];
+            w[k] = v;
+        }
+    for (k = 0; k < n; ++k)
+        tk->dd[order[k]] = dd0[k] + sc[k] * w[k];
+    return IFPC_OK;
+}
+
+/* A group with as many task rows as joints or more: ddtheta = dd0 + S x, (J S) x = b - J dd0 by
+   ifpc_la_solve_damped (LU when square, least squares when taller). */
+static int group_square(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta,
+                        const ifpc_real *dtheta, tick_t *tk, ifpc_out_t *out, int gi)
+{
+    const int ph = tk->ph, ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT;
+    const int *order = st->group_order[ph][gi];
+    ifpc_real *dd0 = st->lv, *sc = st->lv + NJ, *a = st->a, *b = st->b, *x = st->x;
+    int s, k, r, c;
+    ifpc_la_info_t info;
+    group_targets(g, ref, theta, dtheta, order, n, dd0, sc);
+    for (s = 0; s < ne; ++s) { /* J over all the group's joints (zero off the extremity's chain), in local order */
+        const int e = st->group_ext[ph][gi][s];
+        ext_task(st, g, ref, dtheta, e, order, n, a + s * NT * n, n, 1, b + s * NT, out->ext_err[e]);
+    }
+    for (r = 0; r < m; ++r) {
+        ifpc_real v = IFPC_C(0.0);
+        for (c = 0; c < n; ++c) {
+            v += a[r * n + c] * dd0[c];
+            a[r * n + c] *= sc[c];
+        }
+        b[r] -= v;
+    }
+    if (ifpc_la_solve_damped(m, n, a, b, x, g->rcond_ext, st->work, st->iwork, &info))
+        return IFPC_NUMERIC;
+    if (info.damped)
+        tk->flags |= IFPC_FLAG_EXT_DAMPED;
+    if (info.rcond < out->rcond_ext)
+        out->rcond_ext = info.rcond;
+    for (k = 0; k < n; ++k)
+        tk->dd[order[k]] = dd0[k] + sc[k] * x[k];
+    return IFPC_OK;
+}
+#endif
+
 /* eqs. 16-17, the free extremities: J ddtheta = uP - J' dtheta, by groups of chains sharing joints solved together over the union of their joints (see ifpc_gains_t for the redundancy); returns IFPC_OK or IFPC_NUMERIC. */
 static int tick_extremities(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta,
                             const ifpc_real *dtheta, tick_t *tk, ifpc_out_t *out)
 {
 #if NE > 0
-    const ifpc_terms_t *t = tk->t;
-    ifpc_real *dd = tk->dd;
-    ifpc_real sc[NJ]; /* column scales of the weighted inverse */
-    int ph = tk->ph, gi, metric, k, e, r;
-    ifpc_la_info_t info;
-    for (gi = 0; gi < st->n_groups[ph]; ++gi) {
-        int ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT, c;
-        const int *joints = st->group_joints[ph][gi];
-        ifpc_real *a = st->a, *b = st->b, *x = st->x;
-        for (k = 0; k < ne; ++k) {
-            e = st->group_ext[ph][gi][k];
-            ext_task(st, g, ref, dtheta, e, joints, n, a + k * NT * n, b + k * NT, out->ext_err[e]);
-        }
-        /* Of all the solutions of J ddtheta = b, the one closest to dd0 (the posture PD plus the
-           joint-limit push) in the metric W = S^-1 M S^-1 (see ifpc_gains_t):
-             ddtheta = dd0 + S L^-T (J S L^-T)# (b - J dd0),  M = L L^T (M = I: L = I).
-           Joints deep in a limit band (small S) and heavy joints keep their dd0. */
-        for (c = 0; c < n; ++c)
-            dd[joints[c]] = posture_acc(g, ref, theta, dtheta, joints[c]) + limit_acc(g, ref, theta, joints[c], &sc[c]);
-        metric = g->inertia_weighted && n > m;
-        if (metric) {
-            int i;
-            for (i = 0; i < n; ++i)
-                for (c = 0; c < n; ++c)
-                    st->chol[i * n + c] = t->mass_matrix[joints[i] * NJ + joints[c]] + (i == c ? g->armature[joints[i]] : IFPC_C(0.0));
-            metric = !ifpc_la_chol(n, st->chol); /* D11 is positive definite: the plain metric otherwise */
-        }
-        for (r = 0; r < m; ++r) {
-            ifpc_real s = IFPC_C(0.0);
-            for (c = 0; c < n; ++c) {
-                s += a[r * n + c] * dd[joints[c]];
-                a[r * n + c] *= sc[c];
-            }
-            b[r] -= s;
-            if (metric)
-                ifpc_la_chol_solve_l(n, st->chol, a + r * n, 0); /* row r of J S L^-T */
-        }
-        if (ifpc_la_solve_damped(m, n, a, b, x, g->rcond_ext, st->work, st->iwork, &info))
-            return IFPC_NUMERIC;
-        if (info.damped)
-            tk->flags |= IFPC_FLAG_EXT_DAMPED;
-        if (info.rcond < out->rcond_ext)
-            out->rcond_ext = info.rcond;
-        if (metric)
-            ifpc_la_chol_solve_l(n, st->chol, x, 1);
-        for (c = 0; c < n; ++c)
-            dd[joints[c]] += sc[c] * x[c];
+    int gi, status;
+    for (gi = 0; gi < st->n_groups[tk->ph]; ++gi) {
+        if (st->group_nj[tk->ph][gi] > st->group_ne[tk->ph][gi] * NT)
+            status = group_redundant(st, g, ref, theta, dtheta, tk, out, gi);
+        else
+            status = group_square(st, g, ref, theta, dtheta, tk, out, gi);
+        if (status != IFPC_OK)
+            return status;
     }
 #else
     (void)st;
@@ -644,7 +1037,7 @@ static void tick_closure_rows(ifpc_state_t *st, const ifpc_gains_t *g, tick_t *t
 {
     const ifpc_terms_t *t = tk->t;
     ifpc_real *a = st->a;
-    ifpc_real *cm = st->work; /* NT x NJ, consumed before the support solve reuses work */
+    ifpc_real *cm = st->cm; /* NT x NJ, also for the closure velocity of tick_integrate */
     ifpc_real foot_s[16], e6[6], vc[6], cd0;
     const ifpc_real w = IFPC_MASS;
     int f = st->second_foot, ns = st->n_support, nf = st->n_foot, r, c, k;
@@ -686,14 +1079,12 @@ static int tick_support(ifpc_state_t *st, const ifpc_gains_t *g, tick_t *tk, ifp
 {
     const ifpc_terms_t *t = tk->t;
     ifpc_real *a = st->a, *x = st->x;
-    int ns = st->n_support, nf = tk->ph == IFPC_DOUBLE ? st->n_foot : 0, n = ns + nf, m, r, j, c, status = IFPC_OK;
+    int ns = st->n_support, nf = tk->ph == IFPC_DOUBLE ? st->n_foot : 0, n = ns + nf, m, r, c, status = IFPC_OK;
     ifpc_la_info_t info;
-    /* rhs = uF - vC2 - sum over the other joints of D21_i ddtheta_i */
+    /* rhs = uF - vC2 - sum over the other joints of D21_i ddtheta_i (the support joints' ddtheta are still 0) */
     for (r = 0; r < NT; ++r) {
-        ifpc_real s = tk->uf[r] - t->vc2[r];
-        for (j = 0; j < NJ; ++j)
-            s -= t->d21[r * NJ + j] * tk->dd[j];
-        st->b[r] = s;
+        tk->d21dd[r] = dot_n(NJ, t->d21 + r * NJ, tk->dd);
+        st->b[r] = tk->uf[r] - t->vc2[r] - tk->d21dd[r];
     }
     m = tk->ph == IFPC_DOUBLE ? 2 * NT : NT;
     for (r = 0; r < NT; ++r) {
@@ -726,11 +1117,55 @@ static int tick_integrate(ifpc_state_t *st, const ifpc_real *base_pose, tick_t *
     const ifpc_terms_t *t = tk->t;
     const ifpc_real dt = tk->dt, *dd = tk->dd;
     int j, k, r;
-    for (j = 0; j < NJ; ++j) {
+#if IFPC_TORQUE
+    /* eq. 13, tau = D11 ddtheta + vC1 + g1: six joints at a time down the columns of the symmetric D11 (its
+       contiguous rows), the sums in registers */
+    for (j = 0; j + 6 <= NJ; j += 6) {
+        /* the even and the odd columns k in two sets of sums */
+        const ifpc_real *mk;
+        ifpc_real s0 = IFPC_C(0.0), s1 = IFPC_C(0.0), s2 = IFPC_C(0.0), s3 = IFPC_C(0.0), s4 = IFPC_C(0.0), s5 = IFPC_C(0.0);
+        ifpc_real u0 = IFPC_C(0.0), u1 = IFPC_C(0.0), u2 = IFPC_C(0.0), u3 = IFPC_C(0.0), u4 = IFPC_C(0.0), u5 = IFPC_C(0.0);
+        for (k = 0; k + 2 <= NJ; k += 2) {
+            const ifpc_real d = dd[k], e = dd[k + 1];
+            mk = t->mass_matrix + k * NJ + j;
+            s0 += mk[0] * d;
+            s1 += mk[1] * d;
+            s2 += mk[2] * d;
+            s3 += mk[3] * d;
+            s4 += mk[4] * d;
+            s5 += mk[5] * d;
+            u0 += mk[NJ] * e;
+            u1 += mk[NJ + 1] * e;
+            u2 += mk[NJ + 2] * e;
+            u3 += mk[NJ + 3] * e;
+            u4 += mk[NJ + 4] * e;
+            u5 += mk[NJ + 5] * e;
+        }
+        if (NJ % 2) {
+            const ifpc_real d = dd[NJ - 1];
+            mk = t->mass_matrix + (NJ - 1) * NJ + j;
+            s0 += mk[0] * d;
+            s1 += mk[1] * d;
+            s2 += mk[2] * d;
+            s3 += mk[3] * d;
+            s4 += mk[4] * d;
+            s5 += mk[5] * d;
+        }
+        out->tau[j] = (t->bias[j] + t->gravity[j]) + (s0 + u0);
+        out->tau[j + 1] = (t->bias[j + 1] + t->gravity[j + 1]) + (s1 + u1);
+        out->tau[j + 2] = (t->bias[j + 2] + t->gravity[j + 2]) + (s2 + u2);
+        out->tau[j + 3] = (t->bias[j + 3] + t->gravity[j + 3]) + (s3 + u3);
+        out->tau[j + 4] = (t->bias[j + 4] + t->gravity[j + 4]) + (s4 + u4);
+        out->tau[j + 5] = (t->bias[j + 5] + t->gravity[j + 5]) + (s5 + u5);
+    }
+    for (j = NJ - NJ % 6; j < NJ; ++j) {
         ifpc_real s = t->bias[j] + t->gravity[j];
         for (k = 0; k < NJ; ++k)
-            s += t->mass_matrix[j * NJ + k] * dd[k];
+            s += t->mass_matrix[k * NJ + j] * dd[k];
         out->tau[j] = s;
+    }
+#endif
+    for (j = 0; j < NJ; ++j) {
         out->ddtheta_ref[j] = dd[j];
         out->dtheta_ref[j] = tk->dth0[j] + dt * dd[j];
         out->theta_ref[j] = tk->th0[j] + dt * out->dtheta_ref[j];
@@ -738,9 +1173,15 @@ static int tick_integrate(ifpc_state_t *st, const ifpc_real *base_pose, tick_t *
             tk->flags |= IFPC_FLAG_REF_LIMIT;
     }
     for (r = 0; r < NT; ++r) {
-        ifpc_real s = t->vc2[r] + t->g2[r];
-        for (j = 0; j < NJ; ++j)
-            s += t->d21[r * NJ + j] * dd[j];
+        /* D21 ddtheta: the part before the support stage plus the support (and second foot) joints */
+        const ifpc_real *dr = t->d21 + r * NJ;
+        ifpc_real s = IFPC_C(0.0);
+        for (k = 0; k < st->n_support; ++k)
+            s += dr[st->support[k]] * dd[st->support[k]];
+        if (tk->ph == IFPC_DOUBLE)
+            for (k = 0; k < st->n_foot; ++k)
+                s += dr[st->foot[k]] * dd[st->foot[k]];
+        s = t->vc2[r] + t->g2[r] + (tk->d21dd[r] + s);
         out->uF[r] = tk->uf[r];
         out->wrench[r] = tk->uf[r] + t->g2[r];
         out->wrench_pred[r] = s;
@@ -748,10 +1189,8 @@ static int tick_integrate(ifpc_state_t *st, const ifpc_real *base_pose, tick_t *
         out->iiQ[r] = tk->iiq[r];
         out->iiiQ_err[r] = tk->iii[r];
     }
-    if (tk->ph == IFPC_DOUBLE) {
-        closure_matrix(t, st->second_foot, st->a);
-        ifpc_la_gemv(NT, NJ, st->a, out->dtheta_ref, out->closure_vel);
-    }
+    if (tk->ph == IFPC_DOUBLE)
+        ifpc_la_gemv(NT, NJ, st->cm, out->dtheta_ref, out->closure_vel); /* st->cm from tick_closure_rows */
     if (base_pose) {
         ifpc_real e6[6];
         pose_error(base_pose, t->base_pose, e6);
@@ -785,6 +1224,7 @@ static void tick_commit(ifpc_state_t *st, const ifpc_real *theta, const tick_t *
     if (tk->ph == IFPC_DOUBLE)
         for (k = 0; k < 16; ++k)
             st->foot_contact[k] = tk->contact[k];
+    keep_measured(st, tk->t);
     st->phase = tk->ph;
     st->ticks++;
 }
@@ -797,7 +1237,7 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, c
     if (!out)
         return IFPC_BAD_ARG;
     if (!st || !g || !theta || !dtheta || !ref)
-        return fail(0, out, IFPC_BAD_ARG);
+        return fail(st, out, IFPC_BAD_ARG);   /* the last valid references, if st holds any */
     status = tick_check(st, g, theta, dtheta, base_pose, ref);
     if (status == IFPC_OK)
         status = tick_begin(st, g, theta, dtheta, ref, &tk, out);

@@ -22,7 +22,8 @@
  *   - integration (semi-implicit Euler): dtheta_ref = dtheta_0 + dt ddtheta_ref,
  *     theta_ref = theta_0 + dt dtheta_ref, where (theta_0, dtheta_0) are the previous
  *     references (default, as in the paper) or the measured state;
- *   - torque mode, eq. 13: tau = D11 ddtheta_ref + vC1 + g1.
+ *   - torque mode, eq. 13: tau = D11 ddtheta_ref + vC1 + g1 (skipped in a build with -DIFPC_TORQUE=0 for
+ *     angle mode only: out.tau is then 0; every other output is the same).
  *
  * Frames and units: S is the support-foot frame (inertial, origin RF, z up); 6D rows are
  * (x y z rx ry rz), planar rows (x z pitch); matrices are row-major; SI units, rad.
@@ -41,6 +42,11 @@
 #endif
 #ifndef IFPC_PREFIX_UC
 #error "compile the IFPC runtime with -DIFPC_PREFIX_UC=<PREFIX> (the upper-case prefix of the generated macros)"
+#endif
+
+/* 0: an angle-mode-only build, whose tick skips the torques of eq. 13 (out.tau and the memory's tau stay 0). */
+#ifndef IFPC_TORQUE
+#define IFPC_TORQUE 1
 #endif
 
 /* Token pasting helpers. */
@@ -272,6 +278,18 @@ typedef struct {
     int group_ext[2][IFPC_NE1][IFPC_NE1]; /* extremity indices of each group (group_ne used) */
     int group_nj[2][IFPC_NE1];           /* joints of each group (union of its chains) */
     int group_joints[2][IFPC_NE1][IFPC_NJ]; /* theta indices of each group's joints, ascending (group_nj used) */
+    /* each group's joints as a tree (ifpc_init): "local" joint k of a group is theta index group_order[k],
+       parents before children; the chain of the group's extremity s (its slot) is the path group_path[s] of
+       local joints, root first, and the ancestors of local joint k are the first group_depth[k] joints of the
+       path of slot group_slot[k]. If D11 does not vanish between every two joints no chain holds together,
+       the group is one dense path (depth k, every slot's path all the group's joints). */
+    int group_order[2][IFPC_NE1][IFPC_NJ]; /* theta index of each local joint */
+    int group_depth[2][IFPC_NE1][IFPC_NJ]; /* ancestors of each local joint in the group */
+    int group_slot[2][IFPC_NE1][IFPC_NJ];  /* a slot whose path holds the local joint */
+    int group_np[2][IFPC_NE1][IFPC_NE1];   /* joints of each slot's path */
+    int group_path[2][IFPC_NE1][IFPC_NE1][IFPC_NJ]; /* local joints of each slot's path, root first */
+    int group_common[2][IFPC_NE1][IFPC_NE1][IFPC_NE1]; /* joints two slots' paths share: their common prefix */
+    int group_elim[2][IFPC_NE1][IFPC_NJ];  /* local joints by decreasing depth: each after all its descendants */
     /* memory */
     ifpc_real theta_meas[IFPC_NJ];       /* theta of the last evaluation of the model */
     ifpc_real theta_ref[IFPC_NJ];        /* references of the last successful tick (or of the reset) */
@@ -282,15 +300,22 @@ typedef struct {
     ifpc_real int_h[IFPC_NT];            /* integral of the measured h_S since reset */
     ifpc_real iii_err[IFPC_NT];          /* integral of iiQ_ref - iiQ since reset */
     ifpc_real foot_contact[16];          /* pose in S of the second foot when double support began */
-    /* scratch */
+    ifpc_real com_meas[3];               /* CoM in S at the last accepted measurement (ifpc_ref_hold) */
+    ifpc_real ext_pose_meas[IFPC_NE1][16]; /* extremity poses in B at the last accepted measurement (ifpc_ref_hold) */
+    /* scratch: contents unspecified between calls */
     ifpc_terms_t terms;                  /* model terms of the last evaluation */
     ifpc_real a[IFPC_ROWS_MAX * IFPC_NJ]; /* matrix of the current linear system, row-major */
     ifpc_real b[IFPC_SOLVE_MAX];         /* its right-hand side */
     ifpc_real x[IFPC_SOLVE_MAX];         /* its solution */
     ifpc_real work[2 * IFPC_SOLVE_MAX * IFPC_SOLVE_MAX + 4 * IFPC_SOLVE_MAX]; /* ifpc_la_solve_damped scratch */
-    ifpc_real chol[IFPC_NJ * IFPC_NJ];   /* Cholesky factor of the metric of a redundant group */
+    ifpc_real chol[IFPC_NJ * IFPC_NJ];   /* factor M = L^T D L of the metric of a redundant group, row k (stride NJ): L over the depth ancestors of local joint k, then 1 / D_k */
     int iwork[IFPC_SOLVE_MAX];           /* ifpc_la_solve_damped integer scratch */
+    ifpc_real lv[4 * IFPC_NJ];           /* a group's local vectors: null-space target, column scales, the correction, D^-1/2 */
+    ifpc_real cm[IFPC_NT * IFPC_NJ];     /* closure matrix of the second foot (double support) */
 } ifpc_state_t;
+
+/* Bytes of ifpc_state_t that are the controller's memory (everything before its scratch): a call that returns a status < 0 leaves them unchanged. */
+#define IFPC_STATE_MEMORY_BYTES offsetof(ifpc_state_t, terms)
 
 /* Fills g with the default gains: critically damped PDs at 10 rad/s, a triple pole at 5 rad/s for the force PID, rcond thresholds 1e-3 / 2e-3; joint-limit avoidance in bands of 10 % of each joint's range (IFPC_LIMIT_BAND, IFPC_LIMIT_KP, IFPC_LIMIT_WEIGHT); redundancy resolved in the metric D11 + diag(IFPC_ARMATURE). */
 void ifpc_gains_default(ifpc_gains_t *g);
@@ -298,10 +323,10 @@ void ifpc_gains_default(ifpc_gains_t *g);
 /* Prepares st for period dt (0 < dt < 1 s) and the given second foot (extremity index, or -1 for none): derives the support chain from base_jac, the extremity groups and the posture joints; returns IFPC_OK, IFPC_BAD_ARG or IFPC_BAD_MODEL. */
 int ifpc_init(ifpc_state_t *st, ifpc_real dt, int second_foot);
 
-/* Restarts the memory at the state theta[NJ], dtheta[NJ] (NULL: zero): references = state, integrals = 0, phase single; returns IFPC_OK, IFPC_BAD_INPUT (NaN/Inf), IFPC_OUT_OF_LIMITS (beyond IFPC_LIMIT_TOL), IFPC_NOT_READY or IFPC_BAD_ARG. */
+/* Restarts the memory at the state theta[NJ], dtheta[NJ] (NULL: zero): references = state, integrals = 0, phase single; returns IFPC_OK, IFPC_BAD_INPUT (NaN/Inf), IFPC_OUT_OF_LIMITS (beyond IFPC_LIMIT_TOL), IFPC_NUMERIC (the model terms overflow, e.g. a huge dtheta), IFPC_NOT_READY or IFPC_BAD_ARG; after a failed reset the controller is not ready. */
 int ifpc_reset(ifpc_state_t *st, const ifpc_real *theta, const ifpc_real *dtheta);
 
-/* References that hold the last evaluated state: extremities at their current pose, zero momentum, iiQ = measured, posture = measured theta. */
+/* References that hold the last accepted measurement (of ifpc_reset or of a tick that returned >= 0): extremities at their pose then, zero momentum, iiQ = measured, posture = measured theta. */
 void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref);
 
 /* One control tick from the measured theta[NJ], dtheta[NJ] and optional measured base pose base_pose[16] (B in S, NULL if none); fills out and returns out->status. */

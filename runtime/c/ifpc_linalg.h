@@ -116,6 +116,20 @@ ifpc_real ifpc_la_chol_inv_norm1(int n, const ifpc_real *l, ifpc_real *w);
 int ifpc_la_solve_damped(int m, int n, const ifpc_real *a, const ifpc_real *b, ifpc_real *x, ifpc_real rcond_min,
                          ifpc_real *w, int *iw, ifpc_la_info_t *info);
 
+/*
+ * The Gram-matrix half of ifpc_la_solve_damped, for a caller that forms G itself (G = A A^T of an m x n
+ * matrix A with m < n, or A^T A with m > n; q = min(m, n)): y = (G + lambda^2 I)^-1 b with
+ * rc = sqrt(1 / (||G||_1 ||G^-1||_1)) (estimated) and lambda = 0 if rc >= rcond_min, else the lambda
+ * of ifpc_la_solve_damped with s = sqrt(||G||_1). Then x = A^T y (m < n) or x = y for b = A^T b' (m > n)
+ * is the answer of ifpc_la_solve_damped. f[q q] full symmetric, b[q], y[q]; w[IFPC_LA_GRAM_WORK(q)]
+ * scratch; f and b are not modified. Returns 0, or 1 if even the damped system failed (y is then zero).
+ */
+int ifpc_la_gram_solve_damped(int q, const ifpc_real *f, const ifpc_real *b, ifpc_real *y, ifpc_real rcond_min,
+                              ifpc_real *w, ifpc_la_info_t *info);
+
+/* Scratch reals needed by ifpc_la_gram_solve_damped for a q x q Gram matrix. */
+#define IFPC_LA_GRAM_WORK(q) ((q) * (q) + 3 * (q))
+
 /* y[m] = A x for the m x n matrix a and x[n]. */
 void ifpc_la_gemv(int m, int n, const ifpc_real *a, const ifpc_real *x, ifpc_real *y);
 

@@ -12,7 +12,8 @@
  *   I1  every status is a documented code: ifpc_init's in {OK, BAD_ARG, BAD_MODEL}, ifpc_reset's and ifpc_tick's an
  *       ifpc_status_t value, and ifpc_tick returns out.status;
  *   I2  status >= 0: every real field of ifpc_out_t is finite (IFPC_OUT_FIELDS);
- *   I3  status < 0: the ifpc_state_t is byte-for-byte the one before the call (memcpy / memcmp);
+ *   I3  status < 0: the controller's memory (the first IFPC_STATE_MEMORY_BYTES of ifpc_state_t, before its
+ *       scratch) is byte-for-byte the one before the call (memcpy / memcmp);
  *   I4  status < 0 on a ready controller: out holds the last valid references (theta_ref, dtheta_ref, ddtheta_ref,
  *       tau of the memory), a NULL argument other than st included; a controller that is not ready answers
  *       IFPC_NOT_READY (unless an argument is NULL: IFPC_BAD_ARG);
@@ -20,7 +21,6 @@
  *       the phase valid, flags only IFPC_FLAG_* bits, IFPC_FLAG_SUPPORT_DAMPED set exactly when the status is
  *       IFPC_DAMPED, IFPC_FLAG_PHASE_SWITCH exactly when the phase changed, one more tick counted;
  *   and no AddressSanitizer / UndefinedBehaviorSanitizer report (-fno-sanitize-recover=all makes UB abort).
- * -DFUZZ_KNOWN_BUGS=<mask> tolerates known bugs of the runtime (below; README.md), 0 by default.
  * -DFUZZ_SELFTEST=1..5 breaks one check on purpose (1 I1, 2 I2, 3 I3, 4 UBSan, 5 ASan): the pytest driver asserts
  * that libFuzzer then reports a crash, so no check can silently pass.
  * With IFPC_FUZZ_TRACE set in the environment every call's status is printed to stderr (the seed tests read it).
@@ -76,14 +76,6 @@
 #ifndef FUZZ_SELFTEST
 #define FUZZ_SELFTEST 0
 #endif
-/* Known bugs of the runtime to tolerate (README.md, "Known bugs"), a bit mask, 0 (none: every check) by default:
-   1 IFPC_NUMERIC may change the scratch arrays (I3 then compares ifpc_state_t up to a, the first of them);
-   2 IFPC_NUMERIC may change terms and the scratch (I3 then compares only the memory before terms);
-   4 a NULL argument other than st clears out's references (I4 is then not checked for NULL arguments). */
-#ifndef FUZZ_KNOWN_BUGS
-#define FUZZ_KNOWN_BUGS 0
-#endif
-
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 /* Element kind of a field, from its X-macro type token. */
@@ -643,12 +635,7 @@ static void check_tick(int ret, const ifpc_state_t *before, const ifpc_state_t *
 #endif
     if (ret < 0) {
         const unsigned char *a = (const unsigned char *)before, *b = (const unsigned char *)st;
-        size_t n = sizeof *st;
-        /* a weaker I3 on IFPC_NUMERIC, the only failure after the model evaluation, if asked (FUZZ_KNOWN_BUGS) */
-        if (ret == IFPC_NUMERIC && (FUZZ_KNOWN_BUGS & 2) != 0)
-            n = offsetof(ifpc_state_t, terms);
-        else if (ret == IFPC_NUMERIC && (FUZZ_KNOWN_BUGS & 1) != 0)
-            n = offsetof(ifpc_state_t, a);
+        size_t n = IFPC_STATE_MEMORY_BYTES;
         if (memcmp(a, b, n) != 0) {
             char msg[200];
             size_t k = 0;
@@ -776,7 +763,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 violated("status < 0 (a NULL argument) but ifpc_state_t changed", status);
             if (which != 5 && out.status != status)
                 violated("ifpc_tick's return value is not out.status", status);
-            if ((FUZZ_KNOWN_BUGS & 4) == 0 && which >= 1 && which <= 4 && snap.magic != 0 && snap.ready &&
+            if (which >= 1 && which <= 4 && snap.magic != 0 && snap.ready &&
                 (memcmp(out.theta_ref, snap.theta_ref, sizeof out.theta_ref) ||
                  memcmp(out.dtheta_ref, snap.dtheta_ref, sizeof out.dtheta_ref) ||
                  memcmp(out.ddtheta_ref, snap.ddtheta_ref, sizeof out.ddtheta_ref) || memcmp(out.tau, snap.tau, sizeof out.tau)))

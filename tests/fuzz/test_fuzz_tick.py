@@ -1,7 +1,6 @@
 """The C runtime under libFuzzer: tests/fuzz/fuzz_tick.c (ASan + UBSan) on each bundled folder, for a bounded time.
 
-IFPC_FUZZ_SECONDS (default 20) is the fuzzing time per folder; CI sets 60. IFPC_FUZZ_KNOWN_BUGS (default 0: every
-check) is the harness's FUZZ_KNOWN_BUGS mask of runtime bugs to tolerate (README.md, "Known bugs"). The fuzzer runs
+IFPC_FUZZ_SECONDS (default 20) is the fuzzing time per folder; CI sets 60. The fuzzer runs
 over a copy of the committed corpus (tests/fuzz/corpus/<folder>, written by make_seeds.py), so the committed files
 are never modified; a crash fails the test with the path of the crash input and the tail of the sanitizer output.
 Skipped only if clang cannot build and run a libFuzzer target here.
@@ -24,8 +23,6 @@ RUNTIME = ROOT / "runtime" / "c"
 HARNESS = HERE / "fuzz_tick.c"
 MODELS = make_seeds.FOLDERS
 SECONDS = int(float(os.environ.get("IFPC_FUZZ_SECONDS", "20")))
-KNOWN_BUGS = int(os.environ.get("IFPC_FUZZ_KNOWN_BUGS", "0"), 0)
-CHECKED = f"FUZZ_KNOWN_BUGS={KNOWN_BUGS}"  # the harness as tested
 # keep in sync with scripts/fuzz.sh
 SAN = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
 CFLAGS = ["-std=c99", "-g", "-O1", *SAN]
@@ -126,7 +123,7 @@ TRACE = re.compile(r"^tick (\d+) phase (-?\d+) base_pose \d status (-?\d+) flags
 def test_seeds_reach_their_statuses(model, libfuzzer):
     """Each seed reaches the statuses make_seeds.py says, tick by tick: valid ones >= 0 (single and double support),
     bad ones their error code. (Whether an input breaks an invariant is test_fuzz_tick's business.)"""
-    exe = build(libfuzzer, model, CHECKED)
+    exe = build(libfuzzer, model)
     double_ok = False
     for name, (data, expected) in make_seeds.SEEDS[model].items():
         path = make_seeds.CORPUS / model / name
@@ -147,7 +144,7 @@ def test_seeds_reach_their_statuses(model, libfuzzer):
 @pytest.mark.parametrize("model", MODELS)
 def test_fuzz_tick(model, libfuzzer, tmp_path):
     """IFPC_FUZZ_SECONDS of libFuzzer without an invariant violation or a sanitizer report."""
-    exe = build(libfuzzer, model, CHECKED)
+    exe = build(libfuzzer, model)
     res, crashes = fuzz(exe, tmp_path, make_seeds.CORPUS / model, SECONDS)
     print(f"{model}: {stats(res.stderr)}")
     if res.returncode != 0 or crashes:
@@ -182,5 +179,5 @@ def test_invariants_can_fail(variant, libfuzzer, tmp_path):
     assert res.returncode != 0 and crashes, f"FUZZ_SELFTEST={variant} was not reported\n{tail(res.stderr)}"
     assert all(m in res.stderr for m in markers), tail(res.stderr)
     # and the unbroken harness passes the same seed
-    ok = run([build(libfuzzer, model, CHECKED), corpus / seed], timeout=120)
+    ok = run([build(libfuzzer, model), corpus / seed], timeout=120)
     assert ok.returncode == 0, tail(ok.stderr)

@@ -131,3 +131,91 @@ def test_python_enums_mirror_the_header():
         assert {m.name: int(m) for m in py} == {k[len(prefix):]: v for k, v in enums[c_name].items()}, c_name
     flags = {k: int(v) for k, v in re.findall(r"#define IFPC_FLAG_(\w+) (\d+)u", header)}
     assert flags and {m.name: int(m) for m in C.Flag if m.value} == flags
+
+
+# Ticks of a controller from pseudo-random states and references (single and, with a second foot, double support),
+# every ifpc_out_t to stdout with tau zeroed, then every tau: the angle-mode build must match the default one.
+ANGLE_DRIVER = r"""
+#include "ifpc.h"
+#include <stdio.h>
+#include <string.h>
+static unsigned long long rs = 88172645463325252ULL;
+static double urand(void) { rs ^= rs << 13; rs ^= rs >> 7; rs ^= rs << 17; return (double)(rs >> 11) / 4503599627370496.0 - 1.0; }
+static ifpc_state_t st;
+static ifpc_gains_t g;
+static ifpc_ref_t ref;
+static ifpc_out_t out, outs[400];
+int main(void)
+{
+    static const char *names[] = IFPC_M(_EXT_NAMES);
+    ifpc_real theta[IFPC_NJ], dtheta[IFPC_NJ], lo[IFPC_NJ], hi[IFPC_NJ];
+    int k, j, r, e, n = 0, foot = -1;
+    for (e = 0; e < IFPC_NE; ++e)
+        if (strstr(names[e], "foot"))
+            foot = e;
+    ifpc_gains_default(&g);
+    ifpc_model_vector(IFPC_VECTOR_THETA_MIN, lo);
+    ifpc_model_vector(IFPC_VECTOR_THETA_MAX, hi);
+    if (ifpc_init(&st, 0.005, foot) != IFPC_OK)
+        return 1;
+    for (k = 0; k < 100; ++k) {
+        ifpc_model_vector(IFPC_VECTOR_POSTURE, theta);
+        for (j = 0; j < IFPC_NJ; ++j) {
+            theta[j] += 0.2 * urand();
+            theta[j] = theta[j] < lo[j] ? lo[j] : theta[j] > hi[j] ? hi[j] : theta[j];
+            dtheta[j] = 0.5 * urand();
+        }
+        if (ifpc_reset(&st, theta, dtheta) != IFPC_OK)
+            return 1;
+        ifpc_ref_hold(&st, &ref);
+        ref.phase = foot >= 0 && k % 2 ? IFPC_DOUBLE : IFPC_SINGLE;
+        for (r = 0; r < IFPC_NT; ++r) {
+            ref.Q[r] = 10.0 * urand();
+            ref.iiQ[r] += 0.3 * urand();
+            for (e = 0; e < IFPC_NE; ++e)
+                ref.ext_acc[e][r] = urand();
+        }
+        g.inertia_weighted = k % 3 != 0;
+        for (j = 0; j < 4; ++j) {
+            ifpc_tick(&st, &g, theta, dtheta, j == 1 ? st.terms.base_pose : 0, &ref, &out);
+            outs[n++] = out;
+        }
+    }
+    for (k = 0; k < n; ++k) {
+        out = outs[k];
+        memset(out.tau, 0, sizeof out.tau);
+        fwrite(&out, sizeof out, 1, stdout);
+    }
+    for (k = 0; k < n; ++k)
+        fwrite(outs[k].tau, sizeof outs[k].tau, 1, stdout);
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_angle_mode_build_matches(model, tmp_path):
+    """-DIFPC_TORQUE=0 (angle mode only) skips eq. 13: every output but tau is bit for bit the default build's, and
+    tau is 0 (the control law does not depend on the torques)."""
+    cc = COMPILERS[0] if COMPILERS else pytest.skip("no C compiler")
+    src = tmp_path / "angle.c"
+    src.write_text(ANGLE_DRIVER)
+    terms = ROOT / "generated" / model / "src" / f"{model}_terms.c"
+    res = run([cc, "-std=c99", "-O0", *model_flags(model), "-c", terms, "-o", tmp_path / "terms.o"])
+    assert res.returncode == 0, res.stderr
+    outputs = {}
+    for mode, flags in (("torque", []), ("angle", ["-DIFPC_TORQUE=0"])):
+        exe = tmp_path / f"angle_{mode}"
+        res = run([cc, *WARN, "-O2", *flags, *model_flags(model), src, RUNTIME / "ifpc.c", RUNTIME / "ifpc_linalg.c",
+                   tmp_path / "terms.o", "-lm", "-o", exe])
+        assert res.returncode == 0, res.stderr
+        res = subprocess.run([str(exe)], capture_output=True, timeout=120)
+        assert res.returncode == 0
+        outputs[mode] = res.stdout
+    torque, angle = outputs["torque"], outputs["angle"]
+    assert len(torque) == len(angle) and len(torque) > 0
+    nj = int(re.search(rf"#define {model.upper()}_NJ (\d+)", (ROOT / "generated" / model / "include" / f"{model}.h").read_text()).group(1))
+    tau_bytes = 400 * nj * 8
+    assert torque[:-tau_bytes] == angle[:-tau_bytes]          # every other output, bit for bit
+    assert angle[-tau_bytes:] == bytes(tau_bytes)             # no torques computed
+    assert torque[-tau_bytes:] != bytes(tau_bytes)

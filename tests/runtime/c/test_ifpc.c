@@ -211,6 +211,63 @@ static void test_solve_damped(void)
     }
 }
 
+/* ifpc_la_gram_solve_damped on a Gram matrix the caller forms answers as ifpc_la_solve_damped: the same solution,
+   rcond estimate and damping, for a wide matrix (A A^T, x = A^T y), a tall one (A^T A of the rhs A^T b) and a
+   rank-deficient one (damped). */
+static void test_gram_solve(void)
+{
+    enum { M = 5, N = 9 };
+    double a[M * N], at[N * M], g[M * M], b[M], bt[N], atb[M], x[N], xt[M], y[M], x2[N];
+    double w[IFPC_LA_SOLVE_WORK(N, N)], wg[IFPC_LA_GRAM_WORK(M)];
+    int iw[IFPC_LA_SOLVE_IWORK(N, N)], i, j, k, trial;
+    ifpc_la_info_t i1, i2;
+    for (trial = 0; trial < 3; ++trial) {
+        for (i = 0; i < M * N; ++i)
+            a[i] = urand();
+        if (trial == 2)
+            for (j = 0; j < N; ++j)
+                a[(M - 1) * N + j] = a[(M - 2) * N + j]; /* two equal rows: singular A A^T */
+        for (i = 0; i < M; ++i) {
+            b[i] = urand();
+            for (j = 0; j < M; ++j) {
+                double s = 0.0;
+                for (k = 0; k < N; ++k)
+                    s += a[i * N + k] * a[j * N + k];
+                g[i * M + j] = s;
+            }
+        }
+        CHECK(ifpc_la_solve_damped(M, N, a, b, x, 1e-3, w, iw, &i1) == 0);
+        CHECK(ifpc_la_gram_solve_damped(M, g, b, y, 1e-3, wg, &i2) == 0);
+        CHECK(i1.damped == i2.damped && i1.damped == (trial == 2));
+        CHECK(fabs(i1.rcond - i2.rcond) <= 1e-10 * (i1.rcond > 1e-3 ? i1.rcond : 1e-3));
+        CHECK(fabs(i1.lambda - i2.lambda) <= 1e-10 * (i1.lambda > 1.0 ? i1.lambda : 1.0));
+        for (j = 0; j < N; ++j) {
+            double s = 0.0;
+            for (i = 0; i < M; ++i)
+                s += a[i * N + j] * y[i];
+            x2[j] = s;
+            CHECK(fabs(x2[j] - x[j]) < 1e-9 * (1.0 + fabs(x[j])));
+        }
+        /* tall: the least-squares solution of A^T xt = bt from the normal equations (A A^T) xt = A bt */
+        for (j = 0; j < N; ++j) {
+            bt[j] = urand();
+            for (i = 0; i < M; ++i)
+                at[j * M + i] = a[i * N + j];
+        }
+        for (i = 0; i < M; ++i) {
+            double s = 0.0;
+            for (j = 0; j < N; ++j)
+                s += a[i * N + j] * bt[j];
+            atb[i] = s;
+        }
+        CHECK(ifpc_la_solve_damped(N, M, at, bt, xt, 1e-3, w, iw, &i1) == 0);
+        CHECK(ifpc_la_gram_solve_damped(M, g, atb, y, 1e-3, wg, &i2) == 0);
+        CHECK(i1.damped == i2.damped && fabs(i1.rcond - i2.rcond) <= 1e-10 * (i1.rcond > 1e-3 ? i1.rcond : 1e-3));
+        for (i = 0; i < M; ++i)
+            CHECK(fabs(xt[i] - y[i]) < 1e-9 * (1.0 + fabs(y[i])));
+    }
+}
+
 /* R = exp([w]x) by Rodrigues. */
 static void so3_exp(const double *w, double *r)
 {
@@ -487,6 +544,7 @@ int main(void)
     test_lu_and_estimator();
     test_cholesky();
     test_solve_damped();
+    test_gram_solve();
     test_so3_log();
     test_controller_basics();
     test_layout();
