@@ -22,7 +22,7 @@ from .. import manifest
 from ..conventions import G0, Sole
 from ..templates import jinja_env
 from .config import ConfigError, RobotConfig
-from .emit import DOUBLE, Real, Target, emit, sx_function
+from .emit import DOUBLE, Body, Real, Target, emit, sx_function
 from .model import Tree
 from .specs import Derived, Output, Term, chain_joints, combined_outputs
 
@@ -36,8 +36,18 @@ def tool_versions() -> dict[str, str]:
 
 
 @dataclass(frozen=True)
+class CPart:
+    """An internal function computing one part of a long function (see emit.Body)."""
+
+    name: str
+    params: str
+    decls: list[str]
+    lines: list[str]
+
+
+@dataclass(frozen=True)
 class CFunction:
-    """A function as the templates print it."""
+    """A function as the templates print it (its parts first)."""
 
     name: str
     doc: str
@@ -45,6 +55,7 @@ class CFunction:
     decls: list[str]
     lines: list[str]
     n_ops: int
+    parts: tuple[CPart, ...] = ()
 
 
 def _c_array(values, fmt=repr) -> str:
@@ -95,31 +106,54 @@ class Generator:
     def _inputs(self, names) -> list[ca.SX]:
         return [getattr(self.derived, n) for n in names]
 
-    def body(self, name: str, inputs: tuple[str, ...], outputs: list[Output], targets: list[Target]):
-        """The C statements computing `outputs`, by this folder's backend."""
+    def body(self, name: str, inputs: tuple[str, ...], outputs: list[Output], targets: list[Target], zero_fill=False):
+        """The C statements computing `outputs`, by this folder's backend (zero_fill: see emit.emit)."""
         exprs = [o.expr for o in outputs]
         if self.backend == "sympy":
             from .sympy_backend import emit_sympy
 
             return emit_sympy(self._inputs(inputs), list(inputs), exprs, targets, self.real)
-        return emit(sx_function(name, self._inputs(inputs), exprs), list(inputs), targets, self.real)
+        return emit(sx_function(name, self._inputs(inputs), exprs), list(inputs), targets, self.real, zero_fill=zero_fill)
+
+    def function(self, name: str, doc: str, inputs: list[tuple[str, str]], targets: list[tuple[str, str]], body: Body,
+                 prelude: tuple[list[str], list[str]] = ([], [])) -> CFunction:
+        """The CFunction of a body. inputs and targets are (declaration, name) of the parameter of each
+        input and target of the body; a prelude (decls, lines) runs first."""
+        params = list(dict.fromkeys(inputs + targets))
+        decl = ", ".join(d for d, _ in params)
+        if not body.parts:
+            return CFunction(name, doc, decl, prelude[0] + body.decls, prelude[1] + body.lines, body.n_ops)
+        parts, calls = [], []
+        for k, p in enumerate(body.parts):
+            # a part indexes the work array from element work_base (x[i] is work[work_base + i])
+            work = (f"{self.real.ctype} *work", f"work + {p.work_base}" if p.work_base else "work")
+            mine = [inputs[i] for i in p.inputs] + [targets[t] for t in p.targets]
+            mine = [q for q in params if q in mine] + ([work] if p.work else [])  # in the function's order
+            parts.append(CPart(f"{self.prefix}_{name}_part{k}", ", ".join(d for d, _ in mine), p.decls, p.lines))
+            calls.append(f"{parts[-1].name}({', '.join(n for _, n in mine)});")
+        return CFunction(name, doc, decl, [f"{self.real.ctype} work[{body.n_work}];"] + prelude[0], prelude[1] + calls,
+                         body.n_ops, tuple(parts))
 
     def term_function(self, term: Term) -> CFunction:
         body = self.body(term.name, term.inputs, list(term.outputs), [Target(o.name, o.rows, o.cols) for o in term.outputs])
-        params = ", ".join(self.in_params(term.inputs) + [self.out_param(o) for o in term.outputs])
-        return CFunction(term.name, term.doc, params, body.decls, body.lines, body.n_ops)
+        return self.function(term.name, term.doc, list(zip(self.in_params(term.inputs), term.inputs)),
+                             [(self.out_param(o), o.name) for o in term.outputs], body)
 
     def terms_function(self, fields: list[Output]) -> CFunction:
         names = ("theta", "dtheta")
-        body = self.body("terms", names, fields, [Target(f"out->{o.name}", o.rows, o.cols, o.blocks) for o in fields])
-        params = ", ".join(self.in_params(names) + [f"{self.prefix}_terms_t *out"])
+        t = f"{self.prefix}_terms_t"
+        body = self.body("terms", names, fields, [Target(f"out->{o.name}", o.rows, o.cols, o.blocks) for o in fields],
+                         zero_fill=True)
+        # every field zeroed at once when the struct has many exact zeros (not written one by one then)
+        prelude = ([f"const {t} zero = {{0}};"], ["*out = zero;"]) if body.zero_filled else ([], [])
         doc = "Every model term for one control tick in a single pass (shared subexpressions): the firmware hot path."
-        return CFunction("terms", doc, params, body.decls, body.lines, body.n_ops)
+        return self.function("terms", doc, list(zip(self.in_params(names), names)), [(f"{t} *out", "out")] * len(fields),
+                             body, prelude)
 
     # -- header data ---------------------------------------------------------------
     def defines(self) -> list[dict]:
         cfg, tree, U = self.config, self.tree, self.upper
-        posture = [cfg.posture.get(j.name, 0.0) for j in tree.joints]
+        posture = [tree.stance.posture[j.name] for j in tree.joints]
         d = [
             ("NJ", str(self.nj), "Number of joints in theta."),
             ("NT", str(self.nt), "Rows of a wrench, momentum or twist: 6 (x y z rx ry rz) or 3 in the plane (x z pitch)."),
@@ -130,9 +164,10 @@ class Generator:
             ("JOINT_NAMES", _c_array(tree.joint_names, lambda s: json.dumps(s)), "Joint names in theta order, as in the model file."),
             ("THETA_MIN", _c_array([j.lower for j in tree.joints], self.num), "Lower joint limits, rad or m."),
             ("THETA_MAX", _c_array([j.upper for j in tree.joints], self.num), "Upper joint limits, rad or m."),
-            ("POSTURE", _c_array(posture, self.num), "Reference posture (config [posture], 0 elsewhere), rad or m."),
+            ("POSTURE", _c_array(posture, self.num), "Reference posture (config [posture], 0 elsewhere), rad or m."
+             if not tree.stance.posture_solved else "Reference posture, solved standing posture (no [posture] in the config), rad or m."),
         ]
-        feet = tree.feet
+        feet = tree.stance
         if feet.sole is not None:
             s = feet.sole
             src = "" if cfg.sole is not None else f" ({feet.sole_source})"
@@ -184,6 +219,16 @@ class Generator:
             return f"[{dims[0]}][{' * '.join(dims[1:])}]"
         return f"[{' * '.join(dims)}]"
 
+    def check_names(self, functions: list[CFunction]) -> None:
+        """Every C function of the folder, parts included, has its own name."""
+        seen: set[str] = set()
+        for fn in functions:
+            for name in [f"{self.prefix}_{fn.name}"] + [p.name for p in fn.parts]:
+                if name in seen:
+                    raise ConfigError(f"{self.config.path}: key 'extremity': two C functions would be named {name}; "
+                                      f"rename the extremity")
+                seen.add(name)
+
     # -- render ------------------------------------------------------------------
     def render(self) -> dict[str, bytes]:
         """Every file of the folder, by relative path."""
@@ -192,6 +237,7 @@ class Generator:
         functions = [self.term_function(t) for t in self.derived.terms]
         fields = combined_outputs(self.tree, self.derived)
         functions.append(self.terms_function(fields))
+        self.check_names(functions)
         files: dict[str, str] = {}
         rows6 = "x y z rx ry rz" if not self.config.planar else "x z pitch"
         files[f"include/{self.prefix}.h"] = env.get_template("ROBOT.h.jinja").render(
@@ -221,8 +267,8 @@ class Generator:
             name=self.prefix, nj=self.nj, nt=self.nt, planar=cfg.planar, mass=tree.mass, g0=G0,
             joint_names=tuple(tree.joint_names),
             theta_min=tuple(j.lower for j in tree.joints), theta_max=tuple(j.upper for j in tree.joints),
-            posture=tuple(cfg.posture.get(j.name, 0.0) for j in tree.joints), sole=tree.feet.sole,
-            second_foot=tree.feet.second_foot, second_sole=tree.feet.second_sole,
+            posture=tuple(tree.stance.posture[j.name] for j in tree.joints), sole=tree.stance.sole,
+            second_foot=tree.stance.second_foot, second_sole=tree.stance.second_sole,
             extremities=tuple(manifest.Extremity(n, f.name, tuple(chain_joints(tree, n)), offset)
                               for (n, f), offset in zip(tree.extremities.items(), (e.offset for e in cfg.extremities))))
         doc = manifest.Manifest(

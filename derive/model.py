@@ -15,7 +15,8 @@ moves it by `placement * motion(axis, q)` from the parent body's frame.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from ..conventions import Sole
 from .config import ConfigError, RobotConfig, check_c_text, shown_key
 from .native import native_stderr
+from .posture import solve_posture
 from .sole import mirrored, sole_from_geometry
 
 _REVOLUTE = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ": (0, 0, 1)}
@@ -107,14 +109,17 @@ class JointInfo:
 
 
 @dataclass(frozen=True)
-class Feet:
-    """The soles: the support sole around RF (from the config, else the support link's collision
-    geometry, else None and why), and the second foot's extremity and sole when there is one."""
+class Stance:
+    """How the robot stands: the support sole around RF (from the config, else the support link's
+    collision geometry, else None and why), the second foot's extremity and sole when there is
+    one, and the reference posture (the config's [posture], 0 elsewhere; or solved, ifpc.derive.posture)."""
 
     sole: Sole | None
     sole_source: str
     second_foot: str | None = None
     second_sole: Sole | None = None
+    posture: dict[str, float] = field(default_factory=dict)
+    posture_solved: bool = False
 
 
 @dataclass(frozen=True)
@@ -127,7 +132,7 @@ class Tree:
     base: Frame
     extremities: dict[str, Frame]
     chains: dict[str, tuple[int, ...]]  # extremity -> body indices from B (exclusive) down to it
-    feet: Feet = Feet(None, "none")
+    stance: Stance = Stance(None, "none")
 
     @property
     def joint_names(self) -> list[str]:
@@ -467,11 +472,18 @@ def build_tree(config: RobotConfig) -> Tree:
         sole_source = "collision geometry of the support link" if sole is not None else f"none: {why}"
     second_sole = config.second_sole if config.second_sole is not None else (
         mirrored(sole) if config.second_foot is not None and sole is not None else None)
-    tree = Tree(tuple(bodies), tuple(joints), support, base, extremities, chains,
-                Feet(sole, sole_source, config.second_foot, second_sole))
+    stance = Stance(sole, sole_source, config.second_foot, second_sole)
+    tree = Tree(tuple(bodies), tuple(joints), support, base, extremities, chains, stance)
     if config.planar:
         check_planar(tree, where)
-    return tree
+    if config.posture:
+        posture = {j.name: config.posture.get(j.name, 0.0) for j in joints}
+    else:
+        second = next((e for e in config.extremities if e.name == config.second_foot), None)
+        posture = solve_posture(config, tree, model, _frame_id(model, config.support_frame),
+                                None if second is None else _frame_id(model, second.frame),
+                                None if second is None else second.offset)
+    return dataclasses.replace(tree, stance=dataclasses.replace(stance, posture=posture, posture_solved=not config.posture))
 
 
 def check_support_chain(tree: Tree, config: RobotConfig) -> None:

@@ -1,9 +1,15 @@
-"""Spatial (6D) algebra in world coordinates, linear part first (lin:ang), on CasADi SX.
+"""Spatial (6D) algebra on CasADi SX, linear part first (lin:ang), in body (local) or S coordinates.
 
-A motion vector v = (v_O, w): the velocity of the body-fixed point at the origin O of S and
-the angular velocity. A force vector f = (f, n_O): force and moment about O. A rigid-body
-inertia is kept as its ten parameters (m, h = m c, I_O): mass, first moment and rotational
-inertia about O (Featherstone, Rigid Body Dynamics Algorithms, ch. 2).
+A motion vector v = (v_O, w): the velocity of the body-fixed point at the origin O of the
+frame and the angular velocity. A force vector f = (f, n_O): force and moment about O. A
+rigid-body inertia is kept as its ten parameters (m, h = m c, I_O): mass, first moment and
+rotational inertia about O (Featherstone, Rigid Body Dynamics Algorithms, ch. 2).
+
+The recursions work in each body's own frame, where the joint axis, the body's inertia and
+the placement of its children are constants: `Transform` carries the constant placement
+times the one-axis joint motion, and the products below are written so that the exact
+zeros and ones of those constants fold away in CasADi (an axis-aligned joint rotates two
+coordinates of a vector, an identity placement costs nothing).
 """
 
 from __future__ import annotations
@@ -12,11 +18,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-
-
-def vec(values) -> ca.SX:
-    """A column SX vector from numbers or SX scalars."""
-    return ca.vertcat(*[ca.SX(v) if not isinstance(v, ca.SX) else v for v in values])
 
 
 def const(a: np.ndarray) -> ca.SX:
@@ -46,54 +47,88 @@ def axis_rotation(axis: np.ndarray, c: ca.SX, s: ca.SX) -> ca.SX:
     return ca.SX.eye(3) + s * K + (1 - c) * ca.mtimes(K, K)
 
 
-def motion_cross(v: ca.SX, m: ca.SX) -> ca.SX:
-    """v x m for motion vectors: (w x m_lin + v_O x m_ang ; w x m_ang)."""
-    vl, w = v[:3], v[3:]
-    ml, ma = m[:3], m[3:]
-    return ca.vertcat(ca.cross(w, ml) + ca.cross(vl, ma), ca.cross(w, ma))
-
-
-def force_cross(v: ca.SX, f: ca.SX) -> ca.SX:
-    """v x* f for a force f: (w x f_lin ; v_O x f_lin + w x n_O)."""
-    vl, w = v[:3], v[3:]
-    fl, fa = f[:3], f[3:]
-    return ca.vertcat(ca.cross(w, fl), ca.cross(vl, fl) + ca.cross(w, fa))
-
-
 def point_velocity(v: ca.SX, p: ca.SX) -> ca.SX:
     """(velocity of the point p, angular velocity) from a spatial motion vector at O."""
     return ca.vertcat(v[:3] + ca.cross(v[3:], p), v[3:])
 
 
+def symmetric(entries) -> ca.SX:
+    """The 3x3 symmetric SX matrix of its upper entries {(i, j): value, i <= j} (one node per pair)."""
+    out = ca.SX(3, 3)
+    for (i, j), v in entries.items():
+        out[i, j] = v
+        out[j, i] = v
+    return out
+
+
+def rotate_symmetric(Q: ca.SX, I: ca.SX) -> ca.SX:
+    """Q I Q^T for a symmetric I, each of the six distinct entries computed once."""
+    A = ca.mtimes(Q, I)
+    return symmetric({(i, j): ca.dot(A[i, :].T, Q[j, :].T) for i in range(3) for j in range(i, 3)})
+
+
+@dataclass(frozen=True)
+class Transform:
+    """Pose of a child frame in its parent frame: x_parent = Q x_child + r."""
+
+    Q: ca.SX
+    r: ca.SX
+
+    def rotate(self, v: ca.SX) -> ca.SX:
+        """A child-axes 3-vector in parent axes."""
+        return ca.mtimes(self.Q, v)
+
+    def unrotate(self, v: ca.SX) -> ca.SX:
+        """A parent-axes 3-vector in child axes."""
+        return ca.mtimes(self.Q.T, v)
+
+    def force_to_parent(self, f: ca.SX) -> ca.SX:
+        """A force (f, n about the child origin) in child axes -> about the parent origin, parent axes."""
+        lin = self.rotate(f[:3])
+        return ca.vertcat(lin, self.rotate(f[3:]) + ca.cross(self.r, lin))
+
+    def of_pose(self, R: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(R, p) of the child frame given the parent's pose (R, p) in some frame."""
+        return ca.mtimes(R, self.Q), p + ca.mtimes(R, self.r)
+
+
 @dataclass
 class Inertia:
-    """Rigid-body inertia about O: mass m, first moment h = m c, rotational inertia I_O."""
+    """Rigid-body inertia about the frame origin O: mass m (a number), first moment h = m c, I_O."""
 
-    m: ca.SX
+    m: float
     h: ca.SX
     I: ca.SX
 
     @staticmethod
-    def of_body(mass: float, com: np.ndarray, inertia_c: np.ndarray, R: ca.SX, p: ca.SX) -> "Inertia":
-        """A body's inertia about O given its pose (R, p) in S and CoM data in its own frame.
+    def of_body(mass: float, com: np.ndarray, inertia_c: np.ndarray) -> "Inertia":
+        """A body's constant inertia in its own frame from its CoM c and its inertia about the CoM:
+        I_O = I_c + m (|c|^2 1 - c c^T) (parallel axis theorem)."""
+        c = np.asarray(com, float)
+        I_O = np.asarray(inertia_c, float) + mass * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+        return Inertia(float(mass), const(mass * c), const(0.5 * (I_O + I_O.T)))
 
-        c = p + R c_b, I_O = R I_c R^T + m ([c]x^T [c]x)   (parallel axis theorem); only the
-        six distinct entries of the symmetric I_O are computed.
+    def rotated(self, Q: ca.SX) -> "Inertia":
+        """The same inertia in axes turned by Q (x_new = Q x), about the same origin."""
+        return Inertia(self.m, ca.mtimes(Q, self.h), rotate_symmetric(Q, self.I))
+
+    def shifted(self, r: ca.SX) -> "Inertia":
+        """The same inertia about a new origin, same axes, from which the old origin is at r.
+
+        h' = h + m r and I' = I - m [r]x[r]x - [r]x[h]x - [h]x[r]x, where [a]x[b]x = b a^T - (a . b) 1:
+        entry (i, j) is -(m r_i r_j + h_i r_j + r_i h_j) off the diagonal and
+        sum over k != i of (m r_k^2 + 2 r_k h_k) on it, so only the nonzero entries of r appear.
         """
-        c = p + ca.mtimes(R, const(com))
-        h = mass * c
-        A = ca.mtimes(R, const(inertia_c))
-        I = ca.SX(3, 3)
-        hc = ca.dot(h, c)
+        m, h = self.m, self.h
+        shift = {}
         for i in range(3):
             for j in range(i, 3):
-                # (R I_c R^T)_ij + m |c|^2 delta_ij - m c_i c_j, with m c = h
-                v = ca.dot(A[i, :].T, R[j, :].T) - h[i] * c[j]
                 if i == j:
-                    v = v + hc
-                I[i, j] = v
-                I[j, i] = v
-        return Inertia(ca.SX(mass), h, I)
+                    v = sum((m * r[k] * r[k] + 2 * r[k] * h[k] for k in range(3) if k != i), ca.SX(0))
+                else:
+                    v = -(m * r[i] * r[j] + (h[i] * r[j] + r[i] * h[j]))
+                shift[(i, j)] = self.I[i, j] + v
+        return Inertia(m, h + m * r, symmetric(shift))
 
     def __add__(self, other: "Inertia") -> "Inertia":
         return Inertia(self.m + other.m, self.h + other.h, self.I + other.I)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .algorithms.ccrba import body_inertias, ccrba, com, composite_inertias
+from .algorithms.ccrba import com, composite_inertias, joint_momenta
 from .algorithms.crba import crba
 from .algorithms.jacobians import base_jacobian, extremity_jacobian
 from .algorithms.kinematics import Kinematics
@@ -70,10 +70,10 @@ def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
     n = len(tree.joints)
     theta, dtheta = ca.SX.sym("theta", n), ca.SX.sym("dtheta", n)
     kin = Kinematics(tree, theta, dtheta).run()
-    inertias = body_inertias(kin)
-    composite = composite_inertias(kin, inertias)
-    d21 = ccrba(kin, composite)
-    dyn = rnea(kin, inertias, g0)
+    composite, turned = composite_inertias(kin)
+    momenta = joint_momenta(kin, turned)
+    d21, mass_matrix = crba(kin, momenta)
+    dyn = rnea(kin, composite, turned, g0)
     base_T, base_J = base_jacobian(kin, tree.base)
     nt = 3 if planar else 6
     exprs = {
@@ -82,7 +82,7 @@ def build_terms(tree: Tree, planar: bool, g0: float = G0) -> Derived:
         "d21": rows(d21, planar),
         "vc2": rows(dyn["vc2"], planar),
         "g2": rows(dyn["g2"], planar),
-        "mass_matrix": crba(kin, composite),
+        "mass_matrix": mass_matrix,
         "bias": dyn["vc1"],
         "gravity": dyn["g1"],
         "base_pose": base_T,

@@ -5,8 +5,9 @@ from __future__ import annotations
 import casadi as ca
 
 from ..model import Frame
-from ..spatial import const, motion_cross, point_velocity
+from ..spatial import const, point_velocity
 from .kinematics import Kinematics, homogeneous
+from .rnea import Motion, propagate
 
 
 def base_jacobian(kin: Kinematics, base: Frame) -> tuple[ca.SX, ca.SX]:
@@ -25,28 +26,24 @@ def extremity_jacobian(kin: Kinematics, base: Frame, frame: Frame, chain: tuple[
     """Pose of the extremity in B, its Jacobian over the chain's joints and J' dtheta, all in B axes.
 
     The chain is run again from B as a fixed root (B xi_i = f(theta_i), section 3.1), which
-    gives relative quantities directly. J' dtheta is the origin's classical acceleration
-    a_p = A_O + dw x p + w x (V_O + w x p) with (V_O, w) = V and (A_O, dw) = A at ddtheta = 0,
-    and the angular part dw.
+    gives relative quantities directly: poses and joint axes in B for the pose and J, and the
+    motion of each chain body in its own frame (B at rest) for J' dtheta, the classical
+    acceleration of the extremity's origin and its angular acceleration, turned to B axes.
     """
     bodies = kin.tree.bodies
     inv = base.pose.inverse()
     R = {base.body: const(inv.R)}
     p = {base.body: const(inv.p)}
-    V = {base.body: ca.SX.zeros(6)}
-    A = {base.body: ca.SX.zeros(6)}
+    mot = {base.body: Motion.rest()}
     S = {}
     for i in chain:
         par = bodies[i].parent
         R[i], p[i], S[i] = kin.joint_transform(i, R[par], p[par])
-        vj = S[i] * kin.dtheta[bodies[i].joint]
-        V[i] = V[par] + vj
-        A[i] = A[par] + motion_cross(V[i], vj)
+        mot[i] = propagate(kin, i, mot[par])
     last = chain[-1]
     Re = ca.mtimes(R[last], const(frame.pose.R))
     pe = p[last] + ca.mtimes(R[last], const(frame.pose.p))
     J = ca.horzcat(*[point_velocity(S[i], pe) for i in chain])
-    v, w = V[last][:3], V[last][3:]
-    a, dw = A[last][:3], A[last][3:]
-    acc = a + ca.cross(dw, pe) + ca.cross(w, v + ca.cross(w, pe))
-    return homogeneous(Re, pe), J, ca.vertcat(acc, dw)
+    m, o = mot[last], const(frame.pose.p)
+    acc = m.a + ca.cross(m.dw, o) + ca.cross(m.w, ca.cross(m.w, o))
+    return homogeneous(Re, pe), J, ca.vertcat(ca.mtimes(R[last], acc), ca.mtimes(R[last], m.dw))

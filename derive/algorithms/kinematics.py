@@ -1,4 +1,11 @@
-"""Forward kinematics of the re-rooted tree in S: body poses, joint axes, velocities, bias accelerations."""
+"""Forward kinematics of the re-rooted tree: each body's frame in its parent's, and in S.
+
+Body i moved by joint j sits at `placement * motion(axis, theta_j)` in its parent's frame:
+`X[i]` is that transform (constant placement, one-axis motion, sin and cos of theta_j made
+once per joint). The world pose (R_i, p_i) in S follows, and the spatial joint axis in S,
+S_i = (o x u ; u) for a revolute joint about the unit u through o, (u ; 0) for a prismatic
+one. In the body's own frame the axis is a constant: `S_local[i]`.
+"""
 
 from __future__ import annotations
 
@@ -7,27 +14,21 @@ from dataclasses import dataclass, field
 import casadi as ca
 
 from ..model import Pose, Tree
-from ..spatial import axis_rotation, const, motion_cross
+from ..spatial import Transform, axis_rotation, const
 
 
 @dataclass
 class Kinematics:
-    """Symbolic kinematics of every body, in S (world) coordinates.
-
-    For body i moved by joint j: the pose (R_i, p_i), the spatial joint axis S_i
-    (revolute about unit u through o: S = (o x u ; u); prismatic: S = (u ; 0)), the spatial
-    velocity V_i = V_parent + S_i dtheta_j and the bias acceleration
-    A_i = A_parent + V_i x S_i dtheta_j (the acceleration when ddtheta = 0).
-    """
+    """Symbolic kinematics of every body: local transforms, poses and joint axes in S."""
 
     tree: Tree
     theta: ca.SX
     dtheta: ca.SX
+    X: list = field(default_factory=list)
     R: list = field(default_factory=list)
     p: list = field(default_factory=list)
     S: list = field(default_factory=list)
-    V: list = field(default_factory=list)
-    A: list = field(default_factory=list)
+    S_local: list = field(default_factory=list)
     _trig: dict = field(default_factory=dict)
 
     def trig(self, j: int) -> tuple[ca.SX, ca.SX]:
@@ -36,36 +37,45 @@ class Kinematics:
             self._trig[j] = (ca.cos(self.theta[j]), ca.sin(self.theta[j]))
         return self._trig[j]
 
-    def joint_transform(self, i: int, R0: ca.SX, p0: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """Pose of body i and its spatial joint axis, given its parent's pose (R0, p0) in some frame."""
+    def local(self, i: int) -> Transform:
+        """Body i's frame in its parent's frame."""
         b = self.tree.bodies[i]
-        Rj = ca.mtimes(R0, const(b.placement.R))
-        pj = p0 + ca.mtimes(R0, const(b.placement.p))
-        u = ca.mtimes(Rj, const(b.axis))
+        E, t = const(b.placement.R), const(b.placement.p)
         if b.kind == "revolute":
             c, s = self.trig(b.joint)
-            R = ca.mtimes(Rj, axis_rotation(b.axis, c, s))
-            return R, pj, ca.vertcat(ca.cross(pj, u), u)
-        # prismatic: translation along u by theta_j
-        return Rj, pj + u * self.theta[b.joint], ca.vertcat(u, ca.SX.zeros(3))
+            return Transform(ca.mtimes(E, axis_rotation(b.axis, c, s)), t)
+        # prismatic: translation along the placed axis by theta_j
+        return Transform(E, t + ca.mtimes(E, const(b.axis)) * self.theta[b.joint])
+
+    def axis_in(self, i: int, R_parent: ca.SX, p: ca.SX) -> ca.SX:
+        """Body i's spatial joint axis in a frame where its parent's rotation is R_parent and its origin p."""
+        b = self.tree.bodies[i]
+        u = ca.mtimes(ca.mtimes(R_parent, const(b.placement.R)), const(b.axis))
+        if b.kind == "revolute":
+            return ca.vertcat(ca.cross(p, u), u)
+        return ca.vertcat(u, ca.SX.zeros(3))
+
+    def joint_transform(self, i: int, R0: ca.SX, p0: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """Pose of body i and its spatial joint axis, given its parent's pose (R0, p0) in some frame."""
+        R, p = self.X[i].of_pose(R0, p0)
+        return R, p, self.axis_in(i, R0, p)
 
     def run(self) -> "Kinematics":
         for i, b in enumerate(self.tree.bodies):
             if b.parent < 0:
+                self.X.append(None)
                 self.R.append(ca.SX.eye(3))
                 self.p.append(ca.SX.zeros(3))
                 self.S.append(None)
-                self.V.append(ca.SX.zeros(6))
-                self.A.append(ca.SX.zeros(6))
+                self.S_local.append(None)
                 continue
+            self.X.append(self.local(i))
             R, p, S = self.joint_transform(i, self.R[b.parent], self.p[b.parent])
-            vj = S * self.dtheta[b.joint]
-            V = self.V[b.parent] + vj
             self.R.append(R)
             self.p.append(p)
             self.S.append(S)
-            self.V.append(V)
-            self.A.append(self.A[b.parent] + motion_cross(V, vj))
+            a, zero = const(b.axis), ca.SX.zeros(3)
+            self.S_local.append(ca.vertcat(zero, a) if b.kind == "revolute" else ca.vertcat(a, zero))
         return self
 
     def frame_pose(self, body: int, pose: Pose) -> tuple[ca.SX, ca.SX]:

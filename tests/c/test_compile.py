@@ -1,4 +1,5 @@
-"""The generated C: C99 with only <math.h>, no allocation or mutable globals, clean under gcc, clang and g++."""
+"""The generated C: C99 with only <math.h>, no allocation or mutable globals, clean under gcc, clang and g++;
+long functions cut into parts (derive/emit.py) compute exactly what one function computes."""
 
 from __future__ import annotations
 
@@ -9,6 +10,9 @@ import subprocess
 import numpy as np
 import pytest
 
+from ifpc.derive import emit
+from ifpc.derive.codegen import write_folder
+from ifpc.derive.pipeline import derive
 from ifpc.verify.checks import folder_config
 from ifpc.runtime import load
 
@@ -107,3 +111,29 @@ def test_generated_cmakelists_builds_a_static_library(repo, tmp_path):
     _, config = folder_config(folder)
     posture = np.array([config.posture.get(n, 0.0) for n in model.joint_names])
     assert float(out) == model.com(posture)[2]
+
+
+def test_parts_equal_one_function(repo, tmp_path, monkeypatch):
+    """The same folder with tiny parts (many values through the work array) and a zeroed struct, and
+    with one function per term writing every zero: bit-identical outputs (the same operations on the
+    same values, only printed apart)."""
+    config = repo / "robots" / "hrp2_sagittal" / "robot.toml"
+    models = {}
+    for label, part_ops, split_above, zero_fill_min in (("parts", 7, 0, 1), ("whole", 10**9, 10**9, 10**9)):
+        monkeypatch.setattr(emit, "PART_OPS", part_ops)
+        monkeypatch.setattr(emit, "SPLIT_ABOVE", split_above)
+        monkeypatch.setattr(emit, "ZERO_FILL_MIN", zero_fill_min)
+        write_folder(derive(config, out=tmp_path / label / "hrp2_sagittal").files, tmp_path / label / "hrp2_sagittal")
+        models[label] = load(tmp_path / label / "hrp2_sagittal")
+    text = (tmp_path / "parts" / "hrp2_sagittal" / "src" / "hrp2_sagittal_terms.c").read_text()
+    assert len(re.findall(r"^int hrp2_sagittal_terms_part\d+\(.*\)$", text, re.M)) > 20 and "*out = zero;" in text
+    whole = (tmp_path / "whole" / "hrp2_sagittal" / "src" / "hrp2_sagittal_terms.c").read_text()
+    assert "work[" not in whole and "*out = zero;" not in whole
+    rng = np.random.default_rng(11)
+    a, b = models["parts"], models["whole"]
+    for _ in range(10):
+        th, dth = rng.uniform(-2, 2, a.nj), rng.normal(size=a.nj)
+        for (name, x), y in zip(a.terms(th, dth).items(), b.terms(th, dth).values()):
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        np.testing.assert_array_equal(a.mass_matrix(th), b.mass_matrix(th))
+        np.testing.assert_array_equal(a.bias(th, dth), b.bias(th, dth))

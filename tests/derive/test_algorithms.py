@@ -3,6 +3,9 @@
 The recursions (ccrba, crba, rnea, jacobians) are differentiated with CasADi's AD, an
 independent path: vC2 = d(D21 dtheta)/dtheta dtheta, vC1 from the Lagrangian of D11, g1 from
 the potential energy, h_S from the CoM velocity, and D11 = the momentum's kinetic energy.
+Besides the bundled robots, a small made-up tree has what they lack (unaligned and negative
+axes, sliders, rotated placements and frames) for the local-frame recursions; on it h_S and D11
+are also checked against the bodies' velocities from the time derivative of their poses in S.
 """
 
 from __future__ import annotations
@@ -12,8 +15,9 @@ import numpy as np
 import pytest
 from bundled import ROBOTS
 
+from ifpc.derive.algorithms.kinematics import Kinematics
 from ifpc.derive.config import load_config
-from ifpc.derive.model import build_tree
+from ifpc.derive.model import Body, Frame, JointInfo, Pose, Tree, build_tree
 from ifpc.conventions import G0
 from ifpc.derive.specs import build_terms
 
@@ -26,10 +30,46 @@ def outputs(derived) -> dict[str, ca.SX]:
     return out
 
 
-@pytest.fixture(scope="module", params=sorted(ROBOTS))
+def rotation(rng) -> np.ndarray:
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def made_up_tree() -> Tree:
+    """root - 1 (hinge about an unaligned axis, rotated placement) - 2 (slider, unaligned) - 3 (hinge -z,
+    signed-permutation placement); 1 - 4 (slider along y) - 5 (hinge x): a branch; extremities on 3 and 5."""
+    rng = np.random.default_rng(7)
+    perm = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+    spec = [  # parent, kind, axis, placement rotation
+        (0, "revolute", np.array([1.0, 2.0, -2.0]) / 3.0, rotation(rng)),
+        (1, "prismatic", np.array([2.0, -1.0, 2.0]) / 3.0, np.eye(3)),
+        (2, "revolute", np.array([0.0, 0.0, -1.0]), perm),
+        (1, "prismatic", np.array([0.0, 1.0, 0.0]), perm.T),
+        (4, "revolute", np.array([1.0, 0.0, 0.0]), rotation(rng)),
+    ]
+
+    def inertia():
+        a = rng.normal(size=(3, 3))
+        return 0.05 * (a @ a.T) + 0.02 * np.eye(3)
+
+    bodies = [Body("root", -1, -1, "root", Pose.identity(), np.zeros(3), 2.0, rng.normal(size=3) * 0.1, inertia())]
+    for j, (parent, kind, axis, R) in enumerate(spec):
+        bodies.append(Body(f"b{j + 1}", parent, j, kind, Pose(R, rng.normal(size=3) * 0.3), axis,
+                           float(rng.uniform(0.5, 3.0)), rng.normal(size=3) * 0.1, inertia()))
+    joints = tuple(JointInfo(f"j{j + 1}", kind, -2.0, 2.0) for j, (_, kind, _, _) in enumerate(spec))
+    base = Frame("base", 1, Pose(rotation(rng), rng.normal(size=3) * 0.1))
+    ends = {"a": Frame("a", 3, Pose(perm, rng.normal(size=3) * 0.1)), "b": Frame("b", 5, Pose(rotation(rng), np.zeros(3)))}
+    return Tree(bodies=tuple(bodies), joints=joints, support=Frame("S", 0, Pose.identity()), base=base,
+                extremities=ends, chains={"a": (2, 3), "b": (4, 5)})
+
+
+TREES = {**{name: lambda cfg=cfg: build_tree(load_config(cfg)) for name, cfg in ROBOTS.items()}, "made_up": made_up_tree}
+
+
+@pytest.fixture(scope="module", params=sorted(TREES))
 def model(request):
-    cfg = load_config(ROBOTS[request.param])
-    tree = build_tree(cfg)
+    tree = TREES[request.param]()
     derived = build_terms(tree, False)  # full 6-row model: the planar rows are a selection of it
     return tree, derived, outputs(derived)
 
@@ -118,3 +158,30 @@ def test_extremity_jdot_dtheta_is_time_derivative(model):
             ours, ref, vel, pd = evaluate(d, [out[f"extremity_{name}.jdot_dtheta"], ad, v, p_dot], th, dth)
             np.testing.assert_allclose(ours, ref, atol=1e-10 * max(1, np.abs(ref).max()))
             np.testing.assert_allclose(vel[:3], pd, atol=1e-12)
+
+
+def body_motion(tree, d):
+    """Each body's CoM c, its momentum about O (m v_c ; c x m v_c + R I_c R^T w) and w, in S,
+    with v_c and w from the time derivative of the body's pose in S."""
+    kin = Kinematics(tree, d.theta, d.dtheta).run()
+    out = []
+    for i, b in enumerate(tree.bodies):
+        c = kin.p[i] + ca.mtimes(kin.R[i], ca.DM(b.com))
+        v = ca.jtimes(c, d.theta, d.dtheta)
+        W = ca.mtimes(ca.reshape(ca.jtimes(ca.vec(kin.R[i]), d.theta, d.dtheta), 3, 3), kin.R[i].T)
+        w = ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+        out.append((c, b.mass * v, ca.cross(c, b.mass * v) + ca.mtimes([kin.R[i], ca.DM(b.inertia), kin.R[i].T, w]), w))
+    return out
+
+
+def test_momentum_and_kinetic_energy_from_body_velocities(model):
+    tree, d, out = model
+    h, two_T = ca.SX.zeros(6), 0
+    for (c, p, l, w), b in zip(body_motion(tree, d), tree.bodies):
+        h += ca.vertcat(p, l)
+        two_T += ca.dot(p, p) / b.mass + ca.dot(l - ca.cross(c, p), w)  # m |v_c|^2 + w' R I_c R' w
+    qMq = ca.mtimes([d.dtheta.T, out["mass_matrix"], d.dtheta])
+    for th, dth in states(tree, 5):
+        ours, ref, e1, e2 = evaluate(d, [out["momentum"], h, qMq, two_T], th, dth)
+        np.testing.assert_allclose(ours, ref, atol=1e-11 * max(1, np.abs(ref).max()))
+        np.testing.assert_allclose(e1, e2, rtol=1e-11)

@@ -53,7 +53,7 @@ def test_no_geometry_no_sole(tmp_path):
     sole, why = sole_from_geometry(cfg)
     assert sole is None and "no collision geometry" in why
     tree = build_tree(cfg)
-    assert tree.feet.sole is None and tree.feet.sole_source.startswith("none: ")
+    assert tree.stance.sole is None and tree.stance.sole_source.startswith("none: ")
 
 
 def test_mirrored_sole():
