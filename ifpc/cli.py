@@ -1,9 +1,11 @@
-"""The `ifpc` command: derive, verify, check-motion, sim.
+"""The `ifpc` command: derive, verify, check-motion, sim, robustness.
 
     ifpc derive CONFIG [--out DIR] [--check] [--backend casadi|sympy] [--real double|float] [--latex PATH]
     ifpc verify FOLDER [--states N] [--seed N] [--tol X] [--no-mujoco]
     ifpc check-motion SCENARIO [--mu 1.0] [--scale 1.0] [--dt 0.005] [--csv margins.csv]
     ifpc sim SCENARIO --out DIR [--duration S] [--video] [--mu 1.0] [--scale 1.0]
+             [--push FX,FY,FZ@T[:D]]... [--mass-error F] [--com-error DX] [--delay K] [--noise SIGMA] [--seed N]
+    ifpc robustness SCENARIO --out DIR [--quick] [--workers N | --scheduler tcp://host:port]
 
 CONFIG and FOLDER may name a bundled robot ("talos", "hrp2_sagittal") instead of a path.
 Every user error is one line on stderr, `ifpc: <what is wrong and where>`, with exit code 2;
@@ -106,6 +108,15 @@ def cmd_derive(args) -> int:
         print(f"{dest}: up to date ({len(files)} files, {time.perf_counter() - t0:.1f} s)")
         return 0
     write_folder(files, dest)
+    stance = res.tree.stance
+    if stance.posture_solved:
+        print(f"no [posture] in {res.config.path.name}: solved the standing posture (ifpc.derive.posture); to keep or edit it, add")
+        print("[posture]")
+        for name, value in stance.posture.items():
+            print(f"{name} = {value:.6f}")
+    if res.config.sole is None:
+        print(f"no [sole] in {res.config.path.name}: sole {stance.sole_source}" + (
+            "" if stance.sole is None else " = " + ", ".join(f"{k} {v:.4f}" for k, v in stance.sole.as_dict().items())))
     if res.latex is not None:
         path, text = res.latex
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -198,18 +209,78 @@ def _write_csv(path: Path, rep) -> None:
 
 
 # -- sim -------------------------------------------------------------------------------
+def _push(text: str):
+    """An argparse type: a push FX,FY,FZ@T[:D] (N, world axes, on the base body from t = T for D s, default 0.1)."""
+    from .sim.faults import parse_push
+
+    try:
+        return parse_push(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def cmd_sim(args) -> int:
     from .runtime.build import BuildError
+    from .sim.faults import Faults
     from .sim.scenarios import ScenarioError, run_scenario
     from .sim.video import VideoUnavailable
 
+    faults = Faults(pushes=tuple(args.push), mass_error=args.mass_error, com_error=args.com_error,
+                    delay=args.delay, noise=args.noise, seed=args.seed)
     try:
         res = run_scenario(args.scenario, args.out, duration=args.duration,
                            folder=None if args.folder is None else bundled.generated_folder(args.folder), mu=args.mu,
-                           scale=args.scale, video=args.video, progress=not args.quiet, settle=args.settle)
+                           scale=args.scale, video=args.video, progress=not args.quiet, settle=args.settle,
+                           faults=faults)
     except (ScenarioError, VideoUnavailable, FileNotFoundError, BuildError) as exc:
         return _fail(str(exc).splitlines()[0])
     return 0 if all(ok for _, ok, _ in res.checks) else 1
+
+
+# -- robustness ------------------------------------------------------------------------
+def _address(text: str) -> str:
+    """An argparse type: a Dask scheduler address, scheme://host:port."""
+    import re
+
+    if not re.fullmatch(r"[a-z][a-z0-9+]*://[^\s/]+:\d{1,5}", text):
+        raise argparse.ArgumentTypeError(f"must be a scheduler address like tcp://host:port, got {text!r}")
+    return text
+
+
+def _robustness_command(args) -> str:
+    """The `ifpc robustness` command line of `args` (written into robustness.md)."""
+    parts = ["ifpc robustness", args.scenario, "--out", str(args.out)]
+    if args.quick:
+        parts.append("--quick")
+    if args.workers is not None:
+        parts += ["--workers", str(args.workers)]
+    if args.scheduler is not None:
+        parts += ["--scheduler", args.scheduler]
+    return " ".join(parts)
+
+
+def cmd_robustness(args) -> int:
+    import os
+
+    from .sim.robustness import MOMENTS, CampaignError, dask_executor, local_executor, run_campaign
+    from .sim.robustness_report import summary_lines, write_outputs
+
+    if args.scenario not in MOMENTS:
+        return _fail(f"unknown scenario '{args.scenario}' (valid: {', '.join(MOMENTS)})")
+    if args.scheduler is not None:
+        executor, where = dask_executor(args.scheduler), f"Dask scheduler {args.scheduler}"
+    else:
+        n = args.workers or os.cpu_count()
+        executor, where = local_executor(n), f"{n} local process{'es' * (n != 1)}"
+    try:
+        with executor as ex:
+            c = run_campaign(args.scenario, quick=args.quick, executor=ex, where=where, progress=True)
+    except CampaignError as exc:
+        return _fail(str(exc))
+    files = write_outputs(c, args.out, command=_robustness_command(args))
+    print("\n".join(summary_lines(c)))
+    print(f"  wrote {args.out}/ ({', '.join(f.name for f in files)})")
+    return 1 if c["nominal"]["ifpc"]["fell"] else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -267,7 +338,46 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the scenario's, 0.5 s paper, 2 s talos-one-foot)")
     s.add_argument("--folder", default=None, help="generated folder or bundled robot name (default: the scenario's committed one)")
     s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    f = s.add_argument_group("faults", "injected into the simulated robot; the controller's generated model is unchanged")
+    f.add_argument("--push", type=_push, action="append", default=[], metavar="FX,FY,FZ@T[:D]",
+                   help="a force FX,FY,FZ in N (world axes) on the base body from t = T s for D s (default 0.1); "
+                        "repeatable. Logged as push_fx, push_fy, push_fz (the last physics step before each tick)")
+    f.add_argument("--mass-error", type=_number(low=-1, high=10, low_open=True), default=0.0, metavar="F",
+                   help="scale the simulated link masses and inertias by 1 + F (default 0)")
+    f.add_argument("--com-error", type=_number(low=-1, high=1, unit=" m"), default=0.0, metavar="DX",
+                   help="shift the simulated base link's CoM by DX m along its x axis (default 0)")
+    f.add_argument("--delay", type=_number(int, low=0, high=1000), default=0, metavar="K",
+                   help="the controller gets each measurement (angles, rates, base pose and twist) K control periods "
+                        "after it was taken; the tick-0 measurement until then (default 0)")
+    f.add_argument("--noise", type=_number(low=0, high=1, unit=" rad"), default=0.0, metavar="SIGMA",
+                   help="Gaussian encoder noise of SIGMA rad (or m) on the measured joint angles; the joint rates are "
+                        "then the backward difference of consecutive noisy readings over the 5 ms control period, "
+                        "(y_k - y_(k-1)) / dt, unfiltered, 0 at t = 0 (default 0: exact angles and rates). Logged as "
+                        "sensed_theta_err, max |theta given - true theta|")
+    f.add_argument("--seed", type=_number(int, low=0, high=2**32 - 1), default=0, metavar="N",
+                   help="seed of every random draw (the encoder noise; default 0)")
     s.set_defaults(func=cmd_sim)
+
+    r = sub.add_parser(
+        "robustness", help="find by bisection the largest pushes and model/sensing errors survived, IFPC vs posture hold",
+        description="For each push direction (+-x, and +-y in 3D) at three moments of the motion, each way of mass and "
+                    "base CoM error, the measurement delay and the encoder noise, find by bisection the largest "
+                    "magnitude the robot survives (the harness's fall detection never fires), with the IFPC "
+                    "controller and with a baseline holding the initial posture with the servos alone. Writes "
+                    "robustness.json, robustness.md and push_tolerance.png to --out. Exit 0 done, 1 the fault-free "
+                    "IFPC run fell, 2 bad input.")
+    r.add_argument("scenario", help=f"scenario name ({', '.join(SCENARIOS)})")
+    r.add_argument("--out", type=Path, required=True, help="output folder")
+    r.add_argument("--quick", action="store_true",
+                   help="reduced campaign: the first moment only, 4 s runs for the model and sensing errors, coarser "
+                        "tolerances (a few minutes on 2 cores)")
+    where = r.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_number(int, low=1, high=1024), default=None, metavar="N",
+                       help="local worker processes (default: os.cpu_count())")
+    where.add_argument("--scheduler", type=_address, default=None, metavar="ADDRESS",
+                       help="run the runs on the Dask distributed scheduler at tcp://host:port instead "
+                            "(needs the dask extra: pip install 'ifpc[dask]'; the workers need ifpc installed)")
+    r.set_defaults(func=cmd_robustness)
     return p
 
 

@@ -29,7 +29,9 @@ tick k + 1 (the controller integrates ``dtheta_k = dtheta_{k-1} + dt ddtheta_k``
 * ``"hold"``: theta_k held for the period (zero-order hold), velocity target dtheta_k.
 
 Without rates (``dtheta_ref=None``) the velocity target is the slope of the
-position references.  The state is never written during a run.
+position references.  The state is never written during a run; external pushes
+(``Harness.pushes``, :class:`ifpc.sim.faults.PushSchedule`) are forces set before each
+physics step.
 
 A :class:`Sample` is what one tick measures: the joint state and base pose the
 controller is given (as a real robot's encoders and IMU would give them), the
@@ -172,6 +174,8 @@ class Harness:
         self._seg_start = None      # (position, velocity) servo target at the start of the segment
         self.rf0 = None
         self.com0 = None
+        #: external forces applied every physics step (an :class:`ifpc.sim.faults.PushSchedule`), or None
+        self.pushes = None
 
     # -- state ----------------------------------------------------------------------
     def reset(self, theta0) -> None:
@@ -282,6 +286,8 @@ class Harness:
         for j in range(self.substeps):
             pos, vel = self.servo_targets((j + 1) * ts)
             d.ctrl[act] = pos + ratio * vel
+            if self.pushes is not None:
+                self.pushes.apply(d)
             mujoco.mj_step(m, d)
 
     # -- loop -------------------------------------------------------------------------

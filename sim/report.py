@@ -188,10 +188,12 @@ def _f(x, fmt="{:.4g}"):
 
 
 def write_report(out: Path, *, title: str, description: str, metrics: dict, figures: list[str],
-                 notes: list[str] = (), checks: list[tuple[str, bool, str]] = ()) -> Path:
-    """report.md: what was run, pass/fail checks, metrics tables, notes and the figures."""
+                 notes: list[str] = (), checks: list[tuple[str, bool, str]] = (), faults: list[str] = ()) -> Path:
+    """report.md: what was run (and the faults injected), pass/fail checks, metrics tables, notes and the figures."""
     out = Path(out)
     lines = [f"# {title}", "", description, ""]
+    if faults:
+        lines += ["## Faults injected", ""] + [f"- {f}" for f in faults] + [""]
     if checks:
         lines += ["## Checks", "", "| check | result | value |", "| --- | --- | --- |"]
         for name, ok, value in checks:
@@ -204,7 +206,8 @@ def write_report(out: Path, *, title: str, description: str, metrics: dict, figu
         ("simulated time [s]", _f(metrics.get("sim_time"), "{:.3f}")),
         ("wall time [s]", _f(metrics.get("wall_time"), "{:.2f}")),
         ("real-time factor", _f(metrics.get("realtime_factor"), "{:.1f}x")),
-        ("fell", str(metrics.get("fell"))),
+        ("fell", str(metrics.get("fell")) + ("" if metrics.get("t_fall") is None
+                                             else f" at t = {_f(metrics['t_fall'], '{:.3f}')} s")),
         ("peak desired abs(ZMP - RF) [cm]", f"{_f(_cm(pr.get('value')), '{:.2f}')} at t = {_f(pr.get('t'), '{:.2f}')} s"),
         ("peak measured abs(ZMP - RF) [cm]", f"{_f(_cm(pk.get('value')), '{:.2f}')} at t = {_f(pk.get('t'), '{:.2f}')} s"),
     ]
@@ -256,7 +259,8 @@ def summary_lines(title: str, metrics: dict, checks=(), out=None) -> list[str]:
     pk = metrics.get("zmp_peak", {})
     pr = metrics.get("zmp_peak_ref", {})
     lines = [f"{title}: {_f(metrics.get('sim_time'), '{:.2f}')} s simulated in {_f(metrics.get('wall_time'), '{:.2f}')} s "
-             f"({_f(metrics.get('realtime_factor'), '{:.1f}')}x real time), fell: {metrics.get('fell')}"]
+             f"({_f(metrics.get('realtime_factor'), '{:.1f}')}x real time), fell: {metrics.get('fell')}"
+             + ("" if metrics.get("t_fall") is None else f" at t = {_f(metrics['t_fall'], '{:.3f}')} s")]
     lines.append(f"  peak |ZMP - RF|: desired {_f(_cm(pr.get('value')), '{:.2f}')} cm, measured {_f(_cm(pk.get('value')), '{:.2f}')} cm"
                  + (f"; min margin {_f(_cm(metrics['zmp_margin_min']['value']), '{:.2f}')} cm" if metrics.get("zmp_margin_min") else ""))
     lines.append(f"  support foot: max tilt {_f(metrics.get('foot_tilt_max_deg', {}).get('value'), '{:.3f}')} deg, "

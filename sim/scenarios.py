@@ -12,6 +12,15 @@ integrated references go only to the joint servos.  Before t = 0 the robot stand
 for ``settle`` s with the servos holding the initial posture, so the contact has
 reached its static state when the controller starts (the state is set once, before
 this settling, and never written after).
+
+Faults (:mod:`ifpc.sim.faults`, ``faults=Faults(...)``): pushes on the base body, mass and CoM
+errors of the simulated robot, encoder noise and a measurement delay between the sensors and
+the controller. A fault run adds columns at the end of log.csv (``push_fx``, ``push_fy``,
+``push_fz``: the push force of the last physics step before the tick, N, no ``push_fy`` when
+planar; ``sensed_theta_err``: max |theta given to the controller - true theta|, rad) and
+records its settings in metrics.json (``faults``) and report.md. A run that falls stops there and still writes
+everything (metrics.json: ``fell``, ``t_fall``). :func:`simulate` is the run alone, with the
+controller (``controller="ifpc"``) or the servos holding the initial posture (``"hold"``).
 """
 
 from __future__ import annotations
@@ -26,11 +35,15 @@ import numpy as np
 
 from ifpc.manifest import Manifest
 from ifpc.runtime.references import controller_reference
-from ifpc.sim.harness import Command, Harness, Log
+from ifpc.sim.faults import Faults, PushSchedule, Sensors
+from ifpc.sim.harness import Command, Harness, Log, posture_hold
 from ifpc.sim.world import FrameError, ServoParams, WorldOptions, build_world
 
 __all__ = ["SIM_SCENARIOS", "SimSpec", "ScenarioError", "InfeasibleReference", "RunResult", "run_scenario",
-           "prepare"]
+           "prepare", "simulate", "Trial", "CONTROLLERS"]
+
+#: what drives the servos: the IFPC controller, or the servos alone holding the initial posture
+CONTROLLERS = ("ifpc", "hold")
 
 
 class ScenarioError(ValueError):
@@ -78,6 +91,24 @@ SIM_SCENARIOS: dict[str, SimSpec] = {
 
 
 @dataclass
+class Trial:
+    """One simulated run (:func:`simulate`): its pieces and its log (``log.meta``: fell, t_fall, ...)."""
+
+    spec: SimSpec
+    model: object
+    config: object
+    sc: object
+    world: object
+    feas: object
+    log: Log
+    duration: float
+    settle: float
+    faults: Faults
+    policy: object            # the _ControllerPolicy (None for controller="hold")
+    recorder: object = None   # the VideoRecorder (with video_path)
+
+
+@dataclass
 class RunResult:
     name: str
     out: Path | None
@@ -107,8 +138,9 @@ def _config_of(model):
 
 
 def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, timestep: float = 0.0005,
-            world_options: dict | None = None, posture: dict | None = None):
+            world_options: dict | None = None, posture: dict | None = None, faults: Faults | None = None):
     """(spec, generated model, config, motion scenario, world, feasibility report), checked before simulating.
+    ``faults``: its mass and CoM errors go into the simulated robot (the generated model is unchanged).
 
     Raises :class:`ScenarioError` (unknown scenario, missing frames) or
     :class:`InfeasibleReference`.
@@ -155,7 +187,9 @@ def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, time
         v, tv = worst[k]
         raise InfeasibleReference(f"infeasible reference for scenario '{name}': {what[k]} "
                                   f"(margin {v:.4g} {rep.UNITS[k]} at t = {tv:.3f} s); nothing simulated")
-    options = WorldOptions(**{**dict(timestep=timestep, mu=mu, feet=tuple(feet), servo=spec.servo),
+    faults = faults or Faults()
+    options = WorldOptions(**{**dict(timestep=timestep, mu=mu, feet=tuple(feet), servo=spec.servo,
+                                     mass_error=faults.mass_error, com_error=faults.com_error),
                               **(world_options or {})})
     try:
         world = build_world(config, model.joint_names, options=options, posture=theta0)
@@ -176,9 +210,11 @@ class _ControllerPolicy:
     acceleration estimated from the measured twist.
     """
 
-    def __init__(self, ctrl, sc, world, spec, model, refs):
+    def __init__(self, ctrl, sc, world, spec, model, refs, sensors=None):
         self.ctrl, self.sc, self.world, self.spec, self.model = ctrl, sc, world, spec, model
         self.refs = refs
+        self.sensors = sensors      # faults.Sensors (noise, delay) between the measurement and the controller
+        self.sensed_err = []        # per tick: max |theta given - true theta| (with sensors)
         self.prev_theta_ref = None
         self.prev_dref = None
         self.prev_twist = None
@@ -191,6 +227,9 @@ class _ControllerPolicy:
         k = min(int(round(t / self.dt)), len(self.refs) - 1)
         ref = self.refs[k]
         st = s.state
+        if self.sensors is not None:
+            st = self.sensors(st)
+            self.sensed_err.append(float(np.max(np.abs(st.theta - s.state.theta))))
         # the base acceleration, for the swing foot's S-frame reference: the measured base twist (velocity of
         # B's origin ; angular velocity, S axes) differenced over one tick
         base_acc = None
@@ -223,7 +262,7 @@ class _ControllerPolicy:
             self.prev_dref = step
         self.prev_theta_ref = np.asarray(theta_ref, float).copy()
         self.joints["t"].append(t)
-        self.joints["theta"].append(st.theta.copy())
+        self.joints["theta"].append(s.state.theta.copy())
         self.joints["theta_ref"].append(self.prev_theta_ref)
         return Command(theta_ref, dtheta_ref, row=row)
 
@@ -292,104 +331,117 @@ def _make_controller(model, sc, s0):
 # ----------------------------------------------------------------------------- run
 
 
-def run_scenario(name: str, out=None, *, duration: float | None = None, folder=None, mu: float = 1.0,
-                 scale: float = 1.0, video: bool = False, progress: bool = True, settle: float | None = None,
-                 timestep: float = 0.0005, controller_factory=None, write: bool = True,
-                 world_options: dict | None = None, servo_interp: str = "accel",
-                 posture: dict | None = None) -> RunResult:
-    """Run one scenario closed loop and write its outputs to ``out`` (see the module docstring)."""
-    from ifpc.sim.metrics import compute_metrics, convergence_time
-    from ifpc.sim.report import plot_all, summary_lines, write_report
+def _check_faults(name: str, faults: Faults, T: float, planar: bool) -> None:
+    """A fault that would be silently ignored is a ScenarioError (one line)."""
+    for p in faults.pushes:
+        if planar and p.force[1] != 0:
+            raise ScenarioError(f"--push {p}: scenario '{name}' is planar (x-z): FY must be 0")
+        if p.t >= T:
+            raise ScenarioError(f"--push {p}: starts at t = {p.t:g} s, at or after the end of the run ({T:g} s)")
 
-    wall0 = time.perf_counter()
+
+def simulate(name: str, *, duration: float | None = None, folder=None, mu: float = 1.0, scale: float = 1.0,
+             settle: float | None = None, timestep: float = 0.0005, controller: str = "ifpc",
+             faults: Faults | None = None, controller_factory=None, world_options: dict | None = None,
+             servo_interp: str = "accel", posture: dict | None = None, video_path=None,
+             progress: bool | str = False) -> Trial:
+    """Settle, then run scenario ``name`` for ``duration`` s (default: all of it) with ``controller``
+    ("ifpc": the IFPC controller on the measured state; "hold": the servos holding the initial
+    posture, reading no measurement) under ``faults``; stops early on a fall. No file is written
+    except ``video_path`` (an MP4 of the run)."""
+    if controller not in CONTROLLERS:
+        raise ScenarioError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    faults = faults or Faults()
     spec, model, config, sc, world, feas = prepare(name, folder=folder, mu=mu, scale=scale, timestep=timestep,
-                                                   world_options=world_options, posture=posture)
+                                                   world_options=world_options, posture=posture, faults=faults)
     T = sc.duration if duration is None else float(duration)
     if not (T > 0 and math.isfinite(T)):
         raise ScenarioError(f"--duration must be a positive number, got {duration}")
     T = min(T, sc.duration)
+    _check_faults(name, faults, T, world.planar)
     recorder = None
-    if video:
-        from ifpc.sim.video import LEGEND, VideoRecorder
-        recorder = VideoRecorder(world, Path(out) / "video.mp4", control_dt=sc.dt)  # fails early and clearly
+    if video_path is not None:
+        from ifpc.sim.video import VideoRecorder
+        recorder = VideoRecorder(world, video_path, control_dt=sc.dt)  # fails early and clearly
     ext_frames = {e.name: e.frame for e in config.extremities}
     h = Harness(world, control_dt=sc.dt, frames=ext_frames, servo_interp=servo_interp)
     h.reset(sc.theta0)
     settle = spec.settle if settle is None else float(settle)
     if settle > 0:  # stand with the servos holding the posture: the contact reaches its static state
-        from ifpc.sim.harness import posture_hold
         h.run(posture_hold(sc.theta0), settle, stop_on_fall=True)
-    factory = controller_factory or _make_controller
-    s0 = h.sample()  # the state at t = 0, with the servo targets
-    ctrl = factory(model, sc, s0)
+    pushes = None
+    if faults.pushes:
+        pushes = h.pushes = PushSchedule(faults.pushes, world.base_body, t0=h.time, timestep=world.model.opt.timestep)
     refs = sc.sample_many(np.arange(int(round(T / sc.dt)) + 1) * sc.dt)
-    ctrl_policy = _ControllerPolicy(ctrl, sc, world, spec, model, refs)
-    policy = ctrl_policy
+    ctrl_policy = None
+    if controller == "ifpc":
+        s0 = h.sample()  # the state at t = 0, with the servo targets
+        ctrl = (controller_factory or _make_controller)(model, sc, s0)
+        sensors = Sensors(sc.dt, noise=faults.noise, delay=faults.delay, seed=faults.seed) if faults.sensing else None
+        policy = ctrl_policy = _ControllerPolicy(ctrl, sc, world, spec, model, refs, sensors)
+    else:
+        policy = posture_hold(sc.theta0)
     if recorder is not None:
+        inner = policy
+
         def policy(t, s):
             k = min(int(round(t / sc.dt)), len(refs) - 1)
             recorder.maybe_capture(t, s, zmp_ref=refs[k].zmp)
-            return ctrl_policy(t, s)
+            return inner(t, s)
 
-    log = h.run(policy, T, progress=f"ifpc sim {name}" if progress else False)
-    if recorder is not None:
-        recorder.close()
+    try:
+        log = h.run(policy, T, progress=progress)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    # fault columns, at the end of the log
+    if pushes is not None:
+        f = np.array([pushes.last_step_force(t) for t in log.columns["t"]])
+        for i, a in enumerate("xyz"):
+            if a != "y" or not world.planar:
+                log.columns[f"push_f{a}"] = f[:, i].tolist()
+    if ctrl_policy is not None and ctrl_policy.sensors is not None:
+        log.columns["sensed_theta_err"] = ctrl_policy.sensed_err
+    return Trial(spec, model, config, sc, world, feas, log, T, settle, faults, ctrl_policy, recorder)
+
+
+def run_scenario(name: str, out=None, *, duration: float | None = None, folder=None, mu: float = 1.0,
+                 scale: float = 1.0, video: bool = False, progress: bool = True, settle: float | None = None,
+                 timestep: float = 0.0005, controller_factory=None, write: bool = True,
+                 world_options: dict | None = None, servo_interp: str = "accel",
+                 posture: dict | None = None, faults: Faults | None = None) -> RunResult:
+    """Run one scenario closed loop and write its outputs to ``out`` (see the module docstring)."""
+    from ifpc.sim.metrics import compute_metrics
+    from ifpc.sim.report import plot_all, summary_lines, write_report
+
+    wall0 = time.perf_counter()
+    trial = simulate(name, duration=duration, folder=folder, mu=mu, scale=scale, settle=settle, timestep=timestep,
+                     faults=faults, controller_factory=controller_factory, world_options=world_options,
+                     servo_interp=servo_interp, posture=posture,
+                     video_path=Path(out) / "video.mp4" if video else None,
+                     progress=f"ifpc sim {name}" if progress else False)
+    spec, model, config, sc, world, log, T = trial.spec, trial.model, trial.config, trial.sc, trial.world, trial.log, trial.duration
+    ctrl_policy = trial.policy
 
     # metrics
     from ifpc.runtime.feasibility import support_polygon
     phases = sorted(set(p for p in log.columns.get("phase", []) if isinstance(p, str))) or ["single"]
     polygons = {ph: support_polygon(sc, ph) for ph in phases}
     windows = {k: (a, b) for k, (a, b) in spec.windows.items() if a < T}
-    extra = {}
-    exts = []
-    if spec.hands:
-        exts.append("hand")
-        tt = log["t"]
-        err = np.hypot(log["hand_x"] - log["hand_x_ref"], log["hand_z"] - log["hand_z_ref"])
-        tc = convergence_time(tt, err, 0.01, 4.0) if T > 4.0 else None
-        extra["hand_converged_t"] = tc
-        extra["hand_convergence_after_4s"] = None if tc is None else tc - 4.0
-        if T > 6.0:
-            sel = tt >= 6.0
-            extra["hand_err_max_after_6s"] = float(np.max(err[sel]))
-    if spec.swing:
-        exts.append(spec.swing)
-        key = f"{spec.swing}_err"
-        if key in log:
-            tt = log["t"]
-            e = log[key]
-            extra[f"{spec.swing}_err_max"] = float(np.nanmax(e))
-            sel = tt >= 3.5
-            if sel.any():
-                extra[f"{spec.swing}_err_max_after_3.5s"] = float(np.nanmax(e[sel]))
-    if "dtheta_ref_max" in log:
-        extra["dtheta_ref_max"] = float(np.nanmax(log["dtheta_ref_max"]))
-        if "ddtheta_ref_max" in log:
-            extra["ddtheta_ref_max"] = float(np.nanmax(log["ddtheta_ref_max"]))
-        switch = [t0 for t0, ph in sc.phases[1:]]
-        for ts in switch:
-            if ts < T:
-                tt = log["t"]
-                near = np.abs(tt - ts) <= 0.05
-                away = (np.abs(tt - ts) > 0.05) & (np.abs(tt - ts) <= 0.5)
-                extra["switch_t"] = ts
-                extra["switch_dtheta_ref_max_near"] = float(np.nanmax(log["dtheta_ref_max"][near]))
-                extra["switch_dtheta_ref_max_around"] = float(np.nanmax(log["dtheta_ref_max"][away]))
-                if "ddtheta_ref_max" in log:
-                    extra["switch_ddtheta_ref_max_near"] = float(np.nanmax(log["ddtheta_ref_max"][near]))
-                    extra["switch_ddtheta_ref_max_around"] = float(np.nanmax(log["ddtheta_ref_max"][away]))
+    extra = _extra_metrics(log, sc, spec, T)
     extra["controller_error_t"] = None if ctrl_policy.first_error is None else ctrl_policy.first_error[0]
     extra["controller_error"] = None if ctrl_policy.first_error is None else ctrl_policy.first_error[1]
-    extra["feasibility_peak_zmp_ref"] = feas.peak_zmp()[0]
-    extra["settle"] = settle
+    extra["feasibility_peak_zmp_ref"] = trial.feas.peak_zmp()[0]
+    extra["settle"] = trial.settle
     extra["timestep"] = world.model.opt.timestep
     extra["control_dt"] = sc.dt
     extra["mu"] = mu
     extra["scale"] = scale
     status = log.columns.get("status", [])
     extra["status_not_ok"] = int(sum(1 for x in status if str(x).lower() not in ("ok", "0", "0.0")))
+    extra["faults"] = trial.faults.as_dict()
     metrics = compute_metrics(log, windows=windows, polygons=polygons, planar=world.planar,
-                              extremities=exts, extra=extra)
+                              extremities=["hand"] * bool(spec.hands) + [spec.swing] * bool(spec.swing), extra=extra)
     metrics["scenario"] = name
     metrics["robot"] = model.name
     metrics["total_wall_time"] = time.perf_counter() - wall0
@@ -410,14 +462,60 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
         metrics["checks"] = [{"name": n, "pass": ok, "value": v} for n, ok, v in checks]
         (outp / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json_default))
         extra_notes = []
-        if recorder is not None:
-            extra_notes.append(f"[video.mp4](video.mp4): {recorder.frames} frames at {recorder.fps} fps, offscreen "
+        if trial.recorder is not None:
+            from ifpc.sim.video import LEGEND
+            rec = trial.recorder
+            extra_notes.append(f"[video.mp4](video.mp4): {rec.frames} frames at {rec.fps} fps, offscreen "
                                f"(MuJoCo renderer), side view following the CoM; {LEGEND}.")
-        write_report(outp, title=f"ifpc sim {name} ({model.name})", description=_description(sc, spec, T, world),
-                     metrics=metrics, figures=figures, notes=notes(name, metrics) + extra_notes, checks=checks)
+        write_report(outp, title=f"ifpc sim {name} ({model.name})", description=_description(sc, spec, T, world, metrics.get("t_fall")),
+                     metrics=metrics, figures=figures, notes=notes(name, metrics) + extra_notes, checks=checks,
+                     faults=trial.faults.lines())
     if progress:
         print("\n".join(summary_lines(f"ifpc sim {name}", metrics, checks, outp)))
     return RunResult(name, outp, log, metrics, checks, figures)
+
+
+def _extra_metrics(log, sc, spec, T) -> dict:
+    """Hand convergence, swing-foot error and reference continuity, over the part of the run that was
+    simulated (a run that fell stops early: a window it never reached gives None)."""
+    from ifpc.sim.metrics import convergence_time
+
+    tt = log["t"]
+    t_end = float(tt[-1]) if tt.size else 0.0
+    extra = {}
+    if spec.hands:
+        err = np.hypot(log["hand_x"] - log["hand_x_ref"], log["hand_z"] - log["hand_z_ref"])
+        tc = convergence_time(tt, err, 0.01, 4.0) if T > 4.0 else None
+        extra["hand_converged_t"] = tc
+        extra["hand_convergence_after_4s"] = None if tc is None else tc - 4.0
+        if T > 6.0:
+            extra["hand_err_max_after_6s"] = _nanmax(err[tt >= 6.0])
+    if spec.swing and f"{spec.swing}_err" in log:
+        e = log[f"{spec.swing}_err"]
+        extra[f"{spec.swing}_err_max"] = _nanmax(e)
+        if t_end >= 3.5:
+            extra[f"{spec.swing}_err_max_after_3.5s"] = _nanmax(e[tt >= 3.5])
+    if "dtheta_ref_max" in log:
+        extra["dtheta_ref_max"] = _nanmax(log["dtheta_ref_max"])
+        if "ddtheta_ref_max" in log:
+            extra["ddtheta_ref_max"] = _nanmax(log["ddtheta_ref_max"])
+        for ts in [t0 for t0, ph in sc.phases[1:]]:
+            if ts < T:
+                near = np.abs(tt - ts) <= 0.05
+                away = (np.abs(tt - ts) > 0.05) & (np.abs(tt - ts) <= 0.5)
+                extra["switch_t"] = ts
+                for name in ("dtheta_ref_max", "ddtheta_ref_max"):
+                    if name in log:
+                        extra[f"switch_{name}_near"] = _nanmax(log[name][near])
+                        extra[f"switch_{name}_around"] = _nanmax(log[name][away])
+    return extra
+
+
+def _nanmax(x) -> float | None:
+    """max over the finite values of x (None when there are none)."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.max(x)) if x.size else None
 
 
 def _json_default(o):
@@ -428,8 +526,9 @@ def _json_default(o):
     return str(o)
 
 
-def _description(sc, spec, T, world) -> str:
-    return (f"{sc.description}. Simulated {T:g} s of {sc.duration:g} s; MuJoCo {world.model.opt.timestep * 1000:g} ms "
+def _description(sc, spec, T, world, t_fall=None) -> str:
+    ran = "" if t_fall is None else f", stopped by the fall at t = {t_fall:.3f} s"
+    return (f"{sc.description}. Simulated {T:g} s of {sc.duration:g} s{ran}; MuJoCo {world.model.opt.timestep * 1000:g} ms "
             f"physics, controller every {sc.dt * 1000:g} ms writing joint angle references to stiff position "
             f"servos ({spec.servo.bandwidth_hz:g} Hz); friction mu = {world.options.mu:g}; measured wrench from "
             f"the contact forces (red) and the ankle F/T sensor (blue).")
@@ -459,8 +558,8 @@ def evaluate(name: str, m: dict, T: float) -> list[tuple[str, bool, str]]:
         checks.append(("support foot does not slip: < 1 mm", slip < 1e-3, f"{slip * 1000:.3f} mm"))
         checks.append(("ZMP inside the support polygon with a margin (>= 1 cm)", marg is not None and marg >= 0.01,
                        "-" if marg is None else f"{marg * 100:.2f} cm"))
-        if m.get("switch_dtheta_ref_max_near") is not None:
-            near, around = m["switch_dtheta_ref_max_near"], m["switch_dtheta_ref_max_around"]
+        near, around = m.get("switch_dtheta_ref_max_near"), m.get("switch_dtheta_ref_max_around")
+        if near is not None and around is not None:
             ok = near <= 2.0 * around + 0.05
             checks.append(("no jump in joint references at the double -> single switch", ok,
                            f"max |dtheta_ref| {near:.3f} rad/s within 50 ms vs {around:.3f} rad/s around"))
@@ -471,12 +570,19 @@ def evaluate(name: str, m: dict, T: float) -> list[tuple[str, bool, str]]:
 
 
 def notes(name: str, m: dict) -> list[str]:
+    """The report's notes; every figure through ``_f``: a run that fell early has None (or NaN) ones."""
+    from ifpc.sim.report import _f
+
     out = []
+    if m.get("fell"):
+        out.append(f"The robot fell at t = {_f(m.get('t_fall'), '{:.3f}')} s (CoM below 60 % of its initial height "
+                   "or base tilt over 45 deg); the run stopped there and every figure covers 0 to the fall.")
     pr = (m.get("zmp_peak_ref") or {}).get("value")
     pk = (m.get("zmp_peak") or {}).get("value")
     if name == "paper" and pr is not None:
         out.append(
-            f"Peak desired |ZMP - RF| {pr * 100:.2f} cm, measured {pk * 100:.2f} cm, against the paper's 3.5 cm (Fig. 10). "
+            f"Peak desired |ZMP - RF| {_f(pr * 100, '{:.2f}')} cm, measured {_f(None if pk is None else pk * 100, '{:.2f}')} cm, "
+            "against the paper's 3.5 cm (Fig. 10). "
             "With L_G = 0 the desired ZMP is x_zmp = x_G - z_G ddx_G / (g + ddz_G). For eq. 21's CoM motion "
             "(x_G - x_G(0) = 0.025 sin(pi t), z amplitude 5 cm, T = 2 s) at z_G ~ 0.71-0.81 m this swings "
             "0.025 (1 + z_G pi^2 / 9.81) ~ 4.3-4.5 cm about the initial CoM (a few mm from RF), up to ~4.7 cm "
@@ -484,10 +590,10 @@ def notes(name: str, m: dict) -> list[str]:
             "its CoM with less than eq. 21's amplitude (or lower); the paper does not say.")
         tr = m.get("tracking", {})
         if all(k in tr and "0-12 s" in tr[k] and "12-18 s" in tr[k] for k in ("fx", "fz", "ty")):
-            rms = {k: (tr[k]["0-12 s"]["rms"], tr[k]["12-18 s"]["rms"]) for k in ("fx", "fz", "ty")}
+            rms = {k: " / ".join(_f(tr[k][w]["rms"], "{:.2f}") for w in ("0-12 s", "12-18 s")) for k in ("fx", "fz", "ty")}
             out.append(
-                f"Ground wrench, RMS(measured - desired) over 0-12 s / 12-18 s: fx {rms['fx'][0]:.2f} / {rms['fx'][1]:.2f} N, "
-                f"fz {rms['fz'][0]:.2f} / {rms['fz'][1]:.2f} N, ty {rms['ty'][0]:.2f} / {rms['ty'][1]:.2f} N m. "
+                f"Ground wrench, RMS(measured - desired) over 0-12 s / 12-18 s: fx {rms['fx']} N, "
+                f"fz {rms['fz']} N, ty {rms['ty']} N m. "
                 "The paper's Figs. 7-9 (real HRP-2, ankle force sensor) show the measured signals following the "
                 "desired ones with sensor noise and visible deviations, which the paper attributes to the compliance "
                 "of the foot-ground contact and finds larger after t = 12 s, when the robot 'bounces a little forward "
@@ -501,7 +607,7 @@ def notes(name: str, m: dict) -> list[str]:
     if name == "talos-one-foot":
         out.append("The desired ZMP is that of the total ground wrench (both feet in double support, 0-2 s).")
     if m.get("controller_error_t") is not None:
-        out.append(f"The controller returned {m['controller_error']} from t = {m['controller_error_t']:.3f} s "
+        out.append(f"The controller returned {m['controller_error']} from t = {_f(m['controller_error_t'], '{:.3f}')} s "
                    "(measured theta outside the joint limits): from then on it keeps its last references, which "
                    "the harness holds (zero rate), so the robot stands frozen; the tracking errors after that "
                    "time measure the frozen references, not the controller.")

@@ -18,7 +18,9 @@
 * sites: ``ifpc_S_<foot>`` at each foot's sole frame (the first is S, the support
   frame with the config's offset) and ``ifpc_ft_<foot>`` at the foot's ankle
   (origin of the first jointed body above the sole), carrying a MuJoCo
-  ``force`` and ``torque`` sensor: a 6-axis force/torque sensor as on HRP-2.
+  ``force`` and ``torque`` sensor: a 6-axis force/torque sensor as on HRP-2;
+* model faults (``WorldOptions.mass_error``, ``com_error``): the simulated robot's masses and
+  inertias scaled, its base link's CoM moved, after the servo gains are set from the nominal model.
 
 No state is written here except by :meth:`World.place`, which sets the initial
 state once, before a run (support foot flat on the floor, its sole touching).
@@ -35,6 +37,7 @@ import numpy as np
 
 from ifpc.conventions import G0, Sole
 from ifpc.sim.convert import FREE_JOINT, ONE_DOF_JOINTS, matrix_to_quat, quat_to_matrix
+from ifpc.sim.faults import perturb_model
 from ifpc.sim.mjmodel import load_spec
 
 __all__ = ["ServoParams", "WorldOptions", "Foot", "World", "build_world", "FrameError"]
@@ -97,6 +100,10 @@ class WorldOptions:
     servo: ServoParams = field(default_factory=ServoParams)
     #: add visual-only capsules between joints when the model has (almost) no visual geoms (URDF without meshes)
     visual_skeleton: bool = True
+    #: model faults of the simulated robot (:func:`ifpc.sim.faults.perturb_model`): link masses and inertias
+    #: x (1 + mass_error), the base link's CoM moved by com_error m along its x axis; the servo gains stay
+    mass_error: float = 0.0
+    com_error: float = 0.0
 
 
 @dataclass
@@ -362,6 +369,11 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
 
     model = spec.compile()
     data = mujoco.MjData(model)
+    base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, config.base_frame)
+    if base < 0:
+        raise FrameError(f"robot model has no body named {config.base_frame!r} (base_frame)")
+    if options.mass_error or options.com_error:
+        perturb_model(model, data, base, mass_error=options.mass_error, com_error=options.com_error)
 
     def jid(n):
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)
@@ -395,9 +407,6 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
             ft_body=ftbid, force_adr=int(model.sensor_adr[fs]), torque_adr=int(model.sensor_adr[ts]),
             subtree_mass=float(model.body_subtreemass[ftbid]), sole=sole))
 
-    base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, config.base_frame)
-    if base < 0:
-        raise FrameError(f"robot model has no body named {config.base_frame!r} (base_frame)")
     root_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, top.name)
     root_jnt = int(model.body_jntadr[root_body])
     world = World(
