@@ -732,14 +732,20 @@ REAL_OUTPUTS = ("theta_ref", "dtheta_ref", "ddtheta_ref", "tau", "uF", "wrench",
                 "iiiQ_err", "ext_err", "closure_vel", "base_err", "rcond_support", "rcond_ext")
 
 
+# Outputs that are residuals, 0 up to rounding when the controller works (ifpc.h): their difference
+# is taken relative to this floor (m/s, rad/s) rather than to their own rounding-sized values.
+RESIDUAL_FLOOR = {"closure_vel": 1.0}
+
+
 def compare(out: dict, host) -> dict:
-    """max |emulated - host| of every real output of ifpc_out_t, absolute and relative to max |host| of the field."""
+    """max |emulated - host| of every real output of ifpc_out_t, absolute and relative to max |host| of
+    the field (at least RESIDUAL_FLOOR for a residual)."""
     d = {}
     for name in REAL_OUTPUTS:
         a = np.atleast_1d(np.asarray(out[name], dtype=float))
         b = np.atleast_1d(np.asarray(getattr(host, name), dtype=float))
         diff = float(np.abs(a - b).max()) if a.size else 0.0
-        scale = float(np.abs(b).max()) if b.size else 0.0
+        scale = max(float(np.abs(b).max()) if b.size else 0.0, RESIDUAL_FLOOR.get(name, 0.0))
         d[name] = {"abs": diff, "rel": diff / scale if scale > 0 else diff}
     return d
 

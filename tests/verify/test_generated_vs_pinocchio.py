@@ -19,11 +19,11 @@ def test_every_term_matches_pinocchio(robot, compiled, repo):
         assert err.states >= 1
 
 
-def test_mass_com_d11_match_mujoco(robot, compiled, repo):
+def test_mass_com_d11_momentum_match_mujoco(robot, compiled, repo):
     _, config = folder_config(repo / "generated" / robot)
     rep = check_mujoco(compiled(robot), config, states=10, seed=3)
     print(rep.table())
-    assert set(rep.errors) == {"mass", "com", "mass_matrix"}
+    assert set(rep.errors) == {"mass", "com", "mass_matrix", "momentum"}
     for name, err in rep.errors.items():
         assert err.rel <= 1e-9, f"{name}: rel error {err.rel:.3e}"
 
