@@ -15,7 +15,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 # import name -> source folder, as pyproject.toml maps them
-ROOTS = {"ifpc": REPO / "ifpc", "ifpc.derive": REPO / "derive", "ifpc.runtime": REPO / "runtime",
+ROOTS = {"ifpc": REPO / "core", "ifpc.derive": REPO / "derive", "ifpc.runtime": REPO / "runtime",
          "ifpc.sim": REPO / "sim", "ifpc.verify": REPO / "verify", "ifpc.templates": REPO / "templates"}
 LAYERS = [("ifpc.conventions", "ifpc.manifest", "ifpc.bundled", "ifpc.templates"), ("ifpc.derive",), ("ifpc.runtime",),
           ("ifpc.sim",), ("ifpc.verify",), ("ifpc.cli",)]
