@@ -357,7 +357,8 @@ def simulate(name: str, *, duration: float | None = None, folder=None, mu: float
     T = sc.duration if duration is None else float(duration)
     if not (T > 0 and math.isfinite(T)):
         raise ScenarioError(f"--duration must be a positive number, got {duration}")
-    T = min(T, sc.duration)
+    if T > sc.duration * (1 + 1e-12):
+        raise ScenarioError(f"--duration {T:g} s is longer than scenario {name} ({sc.duration:g} s); give at most {sc.duration:g}")
     _check_faults(name, faults, T, world.planar)
     recorder = None
     if video_path is not None:

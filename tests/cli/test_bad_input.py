@@ -243,6 +243,8 @@ def test_verify_reports_pinocchio_then_mujoco_complaint(tmp_path, capfd):
     (["sim", "paper", "--settle", "-2"], "--settle must be a non-negative number s"),
     (["sim", "paper", "--settle", "1e6"], "--settle must be at most 60 s"),
     (["sim", "paper", "--duration", "abc"], "--duration must be a number, got 'abc'"),
+    (["sim", "paper", "--duration", "1e12"], "--duration 1e+12 s is longer than scenario paper (18 s); give at most 18"),
+    (["sim", "talos-one-foot", "--duration", "18.5"], "--duration 18.5 s is longer than scenario talos-one-foot (18 s)"),
     (["check-motion", "paper", "--dt", "0"], "--dt must be a positive number s"),
     (["check-motion", "paper", "--dt", "nan"], "--dt must be a finite number"),
     (["check-motion", "paper", "--dt", "5"], "--dt must be at most 1 s"),
