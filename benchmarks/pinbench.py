@@ -218,3 +218,14 @@ def callgrind(cmd: list, function: str, calls: int) -> float:
     if m is None:
         raise RuntimeError(f"no totals in callgrind output of {cmd}")
     return int(m[1]) / calls
+
+
+def write_section(doc: Path, begin: str, end: str, heading: str, table: str) -> None:
+    """Put `table` between the markers begin / end of doc, or append it under `heading` if they are missing."""
+    text = doc.read_text(encoding="utf-8")
+    block = f"{begin}\n{table}\n{end}"
+    if begin in text and end in text:
+        text = re.sub(re.escape(begin) + r".*?" + re.escape(end), lambda _: block, text, count=1, flags=re.S)
+    else:
+        text = text.rstrip("\n") + f"\n\n## {heading}\n\n" + block + "\n"
+    doc.write_text(text, encoding="utf-8")

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import sys
 import tempfile
 import time
@@ -256,13 +255,7 @@ def plot(points: list[Point], path: Path) -> None:
 
 
 def write(table: str, doc: Path = DOC) -> None:
-    text = doc.read_text(encoding="utf-8")
-    block = f"{BEGIN}\n{table}\n{END}"
-    if BEGIN in text and END in text:
-        text = re.sub(re.escape(BEGIN) + r".*?" + re.escape(END), lambda _: block, text, count=1, flags=re.S)
-    else:
-        text = text.rstrip("\n") + "\n\n## Scaling with the number of joints (issue 12)\n\n" + block + "\n"
-    doc.write_text(text, encoding="utf-8")
+    pinbench.write_section(doc, BEGIN, END, "Scaling with the number of joints (issue 12)", table)
 
 
 def main(argv=None) -> int:

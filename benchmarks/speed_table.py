@@ -139,13 +139,7 @@ def markdown(result: Result) -> str:
 
 
 def write(table: str, doc: Path = DOC) -> None:
-    text = doc.read_text(encoding="utf-8")
-    block = f"{BEGIN}\n{table}\n{END}"
-    if BEGIN in text and END in text:
-        text = re.sub(re.escape(BEGIN) + r".*?" + re.escape(END), lambda _: block, text, count=1, flags=re.S)
-    else:
-        text = text.rstrip("\n") + "\n\n## Pinocchio vs the generated code (issue 12)\n\n" + block + "\n"
-    doc.write_text(text, encoding="utf-8")
+    pinbench.write_section(doc, BEGIN, END, "Pinocchio vs the generated code (issue 12)", table)
 
 
 def run(robots: list[str], reps: int, calls: int, rounds: int = 1) -> Result:
