@@ -1,5 +1,5 @@
 """The package list: the Python packages, plus every folder of the data trees (templates, the C
-runtime, the bundled robots and their generated folders) so that each ships as package data and a
+runtime, the bundled robots, their generated folders and the scenario files) so that each ships as package data and a
 new bundled robot needs no edit here. Everything else is in pyproject.toml."""
 
 from pathlib import Path
@@ -8,7 +8,8 @@ from setuptools import setup
 
 ROOT = Path(__file__).resolve().parent
 CODE = ("ifpc", "ifpc.derive", "ifpc.derive.algorithms", "ifpc.derive.sympy_backend", "ifpc.runtime", "ifpc.sim", "ifpc.verify")
-DATA = {"ifpc.templates": "templates", "ifpc.runtime.c": "runtime/c", "ifpc.robots": "robots", "ifpc.generated": "generated"}
+DATA = {"ifpc.templates": "templates", "ifpc.runtime.c": "runtime/c", "ifpc.robots": "robots", "ifpc.generated": "generated",
+        "ifpc.scenarios": "scenarios"}
 
 
 def tree(package: str, folder: str) -> list[str]:

@@ -2,8 +2,8 @@
 
     ifpc derive CONFIG [--out DIR] [--check] [--backend casadi|sympy] [--real double|float] [--latex PATH]
     ifpc verify FOLDER [--states N] [--seed N] [--tol X] [--no-mujoco]
-    ifpc check-motion SCENARIO [--mu 1.0] [--scale 1.0] [--dt 0.005] [--csv margins.csv]
-    ifpc sim SCENARIO --out DIR [--duration S] [--video] [--mu 1.0] [--scale 1.0]
+    ifpc check-motion SCENARIO [--robot CONFIG | --folder FOLDER] [--mu 1.0] [--scale 1.0] [--dt 0.005] [--csv margins.csv]
+    ifpc sim SCENARIO --out DIR [--robot CONFIG | --folder FOLDER] [--mode angle|torque] [--duration S] [--video] [--mu 1.0] [--scale 1.0]
              [--push FX,FY,FZ@T[:D]]... [--mass-error F] [--com-error DX] [--delay K] [--noise SIGMA] [--seed N]
     ifpc robustness SCENARIO --out DIR [--quick] [--workers N | --scheduler tcp://host:port]
 
@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import bundled
+from . import bundled, registry
 from .derive.config import ConfigError
 from .manifest import Manifest, ManifestError
 
@@ -140,19 +140,20 @@ def cmd_check_motion(args) -> int:
     from .runtime.build import BuildError
     from .runtime.feasibility import check_motion
     from .runtime.load import load
-    from .runtime.planning import SCENARIOS, UnknownScenario, generated_folder, scenario
+    from .runtime.build import derived
+    from .runtime.planning import generated_folder, scenario
 
-    if args.scenario not in SCENARIOS:
-        return _fail(str(UnknownScenario(f"unknown scenario '{args.scenario}' (valid: {', '.join(SCENARIOS)})")))
-    folder = bundled.generated_folder(args.folder) if args.folder else generated_folder(args.scenario)
+    if args.scenario not in registry.names():
+        return _fail(f"unknown scenario '{args.scenario}' (valid: {', '.join(registry.names())})")
     try:
+        if args.robot is not None and args.folder is not None:
+            return _fail("give --robot CONFIG or --folder FOLDER, not both")
+        folder = (derived(bundled.config_path(args.robot)) if args.robot is not None else
+                  bundled.generated_folder(args.folder) if args.folder else generated_folder(args.scenario))
         model = load(folder)
-    except (FileNotFoundError, BuildError) as exc:
+        sc = scenario(args.scenario, model, scale=args.scale, centred=args.centred, mu=args.mu)
+    except (FileNotFoundError, BuildError, ConfigError, ValueError) as exc:
         return _fail(str(exc).splitlines()[0])
-    try:
-        sc = scenario(args.scenario, model, scale=args.scale, centred=args.centred)
-    except ValueError as exc:
-        return _fail(str(exc))
     rep = check_motion(sc, mu=args.mu, dt=args.dt)
 
     dt = args.dt or sc.dt
@@ -160,6 +161,8 @@ def cmd_check_motion(args) -> int:
           f"mu = {args.mu:g}, CoM amplitude scale = {args.scale:g}{', ellipse centred' if args.centred else ''}")
     if sc.description:
         print(f"  {sc.description}")
+    for choice in sc.choices:
+        print(f"  chosen: {choice}")
     peak, tp = rep.peak_zmp()
     print(f"  peak desired |ZMP - RF|{'':<16} {peak:9.4f} m  at t = {tp:6.3f} s")
     if sc.steady is not None:
@@ -228,10 +231,10 @@ def cmd_sim(args) -> int:
     faults = Faults(pushes=tuple(args.push), mass_error=args.mass_error, com_error=args.com_error,
                     delay=args.delay, noise=args.noise, seed=args.seed)
     try:
-        res = run_scenario(args.scenario, args.out, duration=args.duration,
+        res = run_scenario(args.scenario, args.out, duration=args.duration, robot=args.robot,
                            folder=None if args.folder is None else bundled.generated_folder(args.folder), mu=args.mu,
                            scale=args.scale, video=args.video, progress=not args.quiet, settle=args.settle,
-                           faults=faults)
+                           faults=faults, mode=args.mode)
     except (ScenarioError, VideoUnavailable, FileNotFoundError, BuildError) as exc:
         return _fail(str(exc).splitlines()[0])
     return 0 if all(ok for _, ok, _ in res.checks) else 1
@@ -305,18 +308,19 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo comparison")
     v.set_defaults(func=cmd_verify)
 
-    from .runtime.planning import SCENARIOS
+    names = ", ".join(registry.names())
 
     c = sub.add_parser("check-motion", help="check that a reference motion satisfies the contact conditions (eq. 7-10)",
                               description="Sample a scenario's reference and report the worst ZMP, f_z and friction "
                                           "margins. Exit 0 feasible, 1 infeasible, 2 bad input.")
-    c.add_argument("scenario", help=f"scenario name ({', '.join(SCENARIOS)})")
+    c.add_argument("scenario", help=f"scenario name ({names})")
     c.add_argument("--mu", type=_number(low=0, high=10, low_open=True), default=1.0, help="friction coefficient (default 1.0)")
     c.add_argument("--scale", type=_number(low=0, high=100), default=1.0, help="factor on the CoM oscillation amplitudes (default 1.0)")
     c.add_argument("--centred", action="store_true",
                    help="centre the CoM ellipse on the initial CoM (default: its top is the initial CoM)")
     c.add_argument("--dt", type=_number(low=0, high=1, low_open=True, unit=" s"), default=None, help="sampling period, s (default: the scenario's, 0.005)")
     c.add_argument("--folder", default=None, help="generated folder or bundled robot name (default: the scenario's committed one)")
+    c.add_argument("--robot", default=None, metavar="CONFIG", help="robot config or bundled robot name, derived once per content (instead of --folder)")
     c.add_argument("--kinematics", action="store_true",
                    help="also follow the hand references by inverse kinematics: joint limits and singularities")
     c.add_argument("--csv", type=Path, default=None, help="write the margins over time to this CSV file")
@@ -327,7 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate a scenario with the IFPC controller in angle mode (5 ms ticks, stiff joint servos) "
                     "and write log.csv, metrics.json, PNG figures (paper Figs. 5-10) and report.md to --out. "
                     "Exit 0 checks passed, 1 a check failed, 2 bad input.")
-    s.add_argument("scenario", help=f"scenario name ({', '.join(SCENARIOS)})")
+    s.add_argument("scenario", help=f"scenario name ({names})")
     s.add_argument("--out", type=Path, required=True, help="output folder")
     s.add_argument("--duration", type=_number(low=0, low_open=True, unit=" s"), default=None, help="simulated seconds (default: the whole scenario, 18 s)")
     s.add_argument("--video", action="store_true", help="also write video.mp4 (offscreen rendering, needs imageio-ffmpeg)")
@@ -337,6 +341,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seconds standing with the servos holding the posture before the controller starts "
                         "(default: the scenario's, 0.5 s paper, 2 s talos-one-foot)")
     s.add_argument("--folder", default=None, help="generated folder or bundled robot name (default: the scenario's committed one)")
+    s.add_argument("--robot", default=None, metavar="CONFIG", help="robot config or bundled robot name, derived once per content and cached (instead of --folder)")
+    s.add_argument("--mode", choices=("angle", "torque"), default="angle",
+                   help="angle: joint references to stiff position servos (default); torque: eq. 13's torques to motors with a low-gain joint PD")
     s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     f = s.add_argument_group("faults", "injected into the simulated robot; the controller's generated model is unchanged")
     f.add_argument("--push", type=_push, action="append", default=[], metavar="FX,FY,FZ@T[:D]",
@@ -366,7 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "controller and with a baseline holding the initial posture with the servos alone. Writes "
                     "robustness.json, robustness.md and push_tolerance.png to --out. Exit 0 done, 1 the fault-free "
                     "IFPC run fell, 2 bad input.")
-    r.add_argument("scenario", help=f"scenario name ({', '.join(SCENARIOS)})")
+    r.add_argument("scenario", help=f"scenario name ({names})")
     r.add_argument("--out", type=Path, required=True, help="output folder")
     r.add_argument("--quick", action="store_true",
                    help="reduced campaign: the first moment only, 4 s runs for the model and sensing errors, coarser "

@@ -148,3 +148,42 @@ def build_shared(sources: list[Path], include_dirs: list[Path], name: str, key: 
             o.unlink()
 
     return cached(f"{name}-{key}", make) / lib
+
+
+# -- derived folders --------------------------------------------------------------------------------
+
+def _derive_sources() -> list[Path]:
+    """The code and templates a derived folder depends on (the derive package and the templates)."""
+    import ifpc.derive
+    import ifpc.templates
+
+    roots = [Path(ifpc.derive.__file__).parent, Path(ifpc.templates.__file__).parent]
+    return [p for r in roots for p in sorted(r.rglob("*")) if p.is_file() and p.suffix in (".py", ".jinja")]
+
+
+def derived(config_path) -> Path:
+    """The generated folder of a robot config, derived once per content: `cache_dir() / "derive" /
+    <name>-<key>`, the key a sha256 over the config's path and text, the model file, the derive code
+    and templates and the tool versions. Raises ifpc.derive.config.ConfigError on a bad config."""
+    from importlib.metadata import version
+
+    from ifpc.derive.config import load_config
+    from ifpc.derive.pipeline import derive
+
+    cfg = load_config(config_path)
+    h = hashlib.sha256()
+    for part in (str(cfg.path.resolve()), cfg.text, cfg.model_sha256,
+                 *(f"{p}={version(p)}" for p in ("casadi", "sympy", "jinja2", "pin"))):
+        h.update(part.encode())
+    for p in _derive_sources():
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    dest = cache_dir() / "derive" / f"{cfg.name}-{h.hexdigest()[:24]}"
+
+    def make(tmp: Path) -> None:
+        for rel, data in derive(cfg.path, out=dest).files.items():  # rendered for dest, written to tmp
+            path = tmp / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+
+    return cached(f"derive/{dest.name}", make)

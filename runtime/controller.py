@@ -334,10 +334,9 @@ class Controller:
         self._scratch_gains = _CStruct(self._gains_t, self._layout[Struct.GAINS])  # default_gains
         self._scratch_ref = _CStruct(self._ref_t, self._layout[Struct.REF])        # hold_reference
 
-        if second_foot == "auto":
-            feet = [i for i, n in enumerate(self.extremity_names) if "foot" in n.lower()]
-            second_foot = feet[0] if len(feet) == 1 else None
-        elif isinstance(second_foot, str):
+        if second_foot == "auto":  # the config's second_foot, recorded in the manifest
+            second_foot = self.manifest.robot.second_foot
+        if isinstance(second_foot, str):
             second_foot = self.extremity_names.index(second_foot)
         self.second_foot: int | None = second_foot
         rc = self.lib.ifpc_init(self._state, self.dt, -1 if second_foot is None else int(second_foot))

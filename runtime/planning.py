@@ -1,57 +1,49 @@
-"""Motion planning: the bundled scenarios and the null-space posture they plan (paper section 2).
+"""Motion planning: a registered scenario's motion (ifpc.registry) built for one robot, and the
+null-space posture it plans (paper section 2).
 
-Scenarios (`SCENARIOS`, built by `scenario(name)`):
+`build(defn, model, ...)` turns the ``[motion]`` table of a scenario file into a `Scenario`:
 
-* ``paper`` (robots/hrp2_sagittal, planar; the paper's section 4 experiment, eq. 21):
-  r_G(t) = r_G(0) + a(t) (0.025 sin(pi t), 0, 0.05 (cos(pi t) - 1)) with the envelope a(t)
-  rising 0 -> 1 over the first period [0, 2] s and falling 1 -> 0 over [10, 12] s. In the
-  steady part [2, 10] s this is eq. 21 exactly (x amplitude 2.5 cm, z amplitude 5 cm, period
-  2 s) about the centre r_G(0) - (0, 0, 0.05): the top of the ellipse is the initial CoM, so the
-  CoM only goes down (z in [z_G(0) - 0.10, z_G(0)]). Why not centred on r_G(0): the sagittal
-  HRP-2 stands with its CoM at 0.811 m and reaches at most 0.8595 m with the knee straight
-  (a singular leg), less than the 0.861 m a centred ellipse needs. At t = 0 the offset is 0
-  (x: sin 0 = 0, z: cos 0 - 1 = 0) and a = a' = a'' = 0 makes velocity and acceleration 0.
-  After 12 s the CoM is back at r_G(0), at rest. L_G = 0.
-  The hand circles in the x-z plane of B about its initial position: p(t) = p(0) +
-  b(t) 0.05 (sin(w (t - 4)), 0, cos(w (t - 4))), w = 2 pi / 1.5, with b rising 0 -> 1 over
-  [4, 5.5] s (held still before 4 s, moving until the end). Orientation held. 18 s, single support.
-* ``talos-one-foot`` (robots/talos): starts in half-sitting on both feet (double support).
-  [0, 2] s the CoM moves over the centre of the right sole; at 2 s single support; [2, 3] s the
-  left foot rises 5 cm (its reference is in S); from 3 s the CoM follows an ellipse of half the
-  paper's amplitudes (0.0125 sin, 0.025 (cos - 1), phase from 3 s, period 2 s; top at the CoM
-  over the foot, as in `paper`) with envelope up over [3, 5] s and down over [10, 12] s;
-  from 4 s both hands follow 5 cm circles in the x-z plane of B as in `paper` (same period,
-  ramp and sense, orientation held), but with the start as their lowest point (centre 5 cm
-  above the hands' initial positions): in half-sitting Talos' arms hang within 1 cm of full
-  extension (shoulder-wrist 0.529 of 0.539 m), so every point below the start would need the
-  torso to pitch forward 0.3-0.8 rad. L_G = 0. 18 s. The left foot stays up.
-  Motion planning of the redundancy: the hands' 12 task rows leave 4 of the 16 torso and arm
-  joints free, and half-sitting is a poor null-space posture for the circles (arm_*_2 starts
-  0.17 rad from its limit; the controller, pulled towards half-sitting, drives torso_2 or
-  arm_*_1 past their limits within a second of the start of the circles). `plan_posture` walks the circles kinematically with joint-limit
-  avoidance and returns the mean configuration; the posture reference (MotionRef.posture) blends
-  from theta0 into it over [0, 1.9] s, in double support with the hands still, before the switch.
+* the CoM: r_G(t) = r_G(0) [+ a blend over the support sole centre, `com_to_support`]
+  + a(t) (x sin(w (t - t0)), 0, z (cos(w (t - t0)) - 1)) with w = 2 pi / period and the envelope a(t)
+  rising 0 -> 1 over `ramp_in` from t0 and falling 1 -> 0 over `ramp_out` until t_stop: the top of
+  the ellipse is the start (`centred=True`: centred on it, the paper's literal "around the initial
+  CoM", beyond the sagittal HRP-2's and Talos' reach). For ``paper`` this is eq. 21 in [2, 10] s
+  (x 2.5 cm, z 5 cm, T 2 s). Why not centred: the sagittal HRP-2 stands with its CoM at 0.811 m and
+  reaches at most 0.8595 m with the knee straight (a singular leg), less than the 0.861 m a centred
+  ellipse needs. At t0 a = a' = a'' = 0: the CoM starts at rest; after t_stop it is back, at rest.
+  L_G = 0.
+* the hands (every extremity but the robot's second foot; a robot without any skips them): circles
+  of `radius` in the x-z plane of B, orientation held, run top -> front -> bottom -> back as in the
+  paper, ramped in over one period from t0; centred on the hand's start, or (`lowest_at_start`)
+  with the start as the lowest point. With `plan_posture = [t0, t1]` the posture reference blends
+  over [t0, t1] into `plan_posture(...)`'s null-space posture for the circles.
+* the second foot (`[motion.swing]`): its S-frame pose from theta0 raised by `lift` over [t0, t1].
+* the phases ("single": the support foot only; "double": both feet, Q_RF the total ground wrench).
 
-`centred=True` (`ifpc check-motion --centred`) centres both CoM ellipses (and Talos' hand circles)
-on their start point instead (the paper's literal "around the initial CoM"; beyond the sagittal
-HRP-2's reach, and beyond Talos' arms' reach).
+With ``scale = "leg_length"`` every length is multiplied by ``leg_length(model) /
+reference_leg_length`` (ifpc.registry.leg_length), then the hand circles are halved while the reach
+check (`check_reach`) fails or its path enters the inner half of a joint's limit band (`LIMIT_BAND`), and the CoM amplitudes while the feasibility check (`check_motion`)
+fails or leaves less than `zmp_margin` (at most 40 % of the sole's half-width) of ZMP margin, at
+most `halvings` times each; `Scenario.choices` says what was chosen and why, and a motion that is
+still infeasible raises `Unstandable` (one line).
 
-    sc = scenario("paper")                 # or scenario("paper", model, config, theta0)
+    sc = scenario("paper")                 # or scenario("one-foot", model), scenario("paper", model, config, theta0)
     ref = sc.sample(2.5)
     ref.Q_RF, ref.zmp, ref.extremities["hand"].pos
 
-The robot's sole, posture, joint limits and g0 come from its generated folder's manifest
-(`ifpc.manifest`), or the sole and posture from a RobotConfig given as `config`.
+The robot's sole(s), posture, second foot, joint limits and g0 come from its generated folder's
+manifest (`ifpc.manifest`), or the sole and posture from a RobotConfig given as `config`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from ifpc import bundled
+from ifpc import bundled, registry
 from ifpc.conventions import Sole, so3_log
 
 from .curves import Blend, Constant, Ellipse
@@ -59,29 +51,41 @@ from .load import load
 from .references import ExtremityPlan, Scenario
 
 
+#: the controller's joint-limit band, a fraction of each joint's range (IFPC_LIMIT_BAND in runtime/c/ifpc.h)
+LIMIT_BAND = 0.1
+
+
 class UnknownScenario(ValueError):
-    """A scenario name that is not in SCENARIOS; the message lists the valid ones."""
+    """A scenario name that is not in the registry; the message lists the valid ones."""
+
+
+class Unstandable(ValueError):
+    """A robot on which a scenario's motion stays infeasible after every reduction (one line)."""
 
 
 def _robot_data(model, config, theta0) -> tuple[Sole, np.ndarray]:
     """(support sole, theta0) from a RobotConfig (its [sole] and [posture]), or the model's manifest."""
     robot = model.manifest.robot
-    sole = robot.sole if config is None else config.sole
+    sole = robot.sole if config is None or config.sole is None else config.sole
     if sole is None:
         raise ValueError(f"{model.name}: the robot config has no [sole] table (needed for the support polygon)")
     if theta0 is None:
-        theta0 = robot.posture if config is None else [float(config.posture.get(n, 0.0)) for n in model.joint_names]
+        theta0 = robot.posture if config is None or not config.posture else \
+            [float(config.posture.get(n, 0.0)) for n in model.joint_names]
     theta0 = np.asarray(theta0, dtype=float)
     if theta0.shape != (model.nj,):
         raise ValueError(f"theta0: expected shape ({model.nj},), got {theta0.shape}")
     return sole, theta0
 
 
-def _need(model, scenario_name: str, names) -> None:
-    missing = [n for n in names if n not in model.extremity_names]
-    if missing:
-        raise ValueError(f"scenario '{scenario_name}' needs extremity '{missing[0]}', which robot {model.name} lacks "
-                         f"(has: {', '.join(model.extremity_names) or 'none'})")
+def second_foot(model) -> str | None:
+    """The extremity that is the robot's other foot (config `second_foot`, recorded in the manifest)."""
+    return model.manifest.robot.second_foot
+
+
+def hands(model) -> list[str]:
+    """The extremities a scenario moves in B: every one but the second foot."""
+    return [n for n in model.extremity_names if n != second_foot(model)]
 
 
 def _hand_plan(model, name, theta0, t_start, radius=0.05, period=1.5, bottom_at_start=False):
@@ -97,13 +101,6 @@ def _hand_plan(model, name, theta0, t_start, radius=0.05, period=1.5, bottom_at_
         circle = Ellipse(u=(radius, 0.0, 0.0), v=(0.0, 0.0, radius), period=period, t0=t_start, ramp_in=period)
     return ExtremityPlan("B", Constant(p0) + circle, pose[:3, :3].copy())
 
-
-def _common(model, name, duration, dt, com, extremities, phases, sole, theta0, second=None, description="",
-            steady=None, posture_target=None, posture_blend=(0.0, 1.0)):
-    return Scenario(name=name, robot=model.name, duration=duration, dt=dt, mass=float(model.mass), planar=model.planar,
-                    com=com, extremities=extremities, phases=phases, sole=sole, second_sole=second, theta0=theta0,
-                    g0=float(model.manifest.robot.g0), description=description, steady=steady,
-                    posture_target=posture_target, posture_blend=posture_blend)
 
 
 def plan_posture(model, plans: Mapping[str, ExtremityPlan], theta0, t_end: float, mean_over: float, *,
@@ -162,77 +159,186 @@ def plan_posture(model, plans: Mapping[str, ExtremityPlan], theta0, t_end: float
     return theta
 
 
-def _where(centred: bool) -> str:
-    return "centred on the start" if centred else "top at the start"
 
 
-def paper(model, config=None, theta0=None, *, scale: float = 1.0, centred: bool = False) -> Scenario:
-    """The paper's section-4 experiment on the sagittal HRP-2 (see the module docstring).
-    centred: the CoM ellipse centred on r_G(0) instead of topped by it (out of the leg's reach)."""
+def _ellipse(e: dict, k: float, centred: bool) -> Ellipse:
+    return Ellipse(u=(e["x"] * k, 0.0, 0.0), v=(0.0, 0.0, e["z"] * k), period=e["period"], t0=e["t0"],
+                   ramp_in=e["ramp_in"], t_stop=e["t_stop"], ramp_out=e["ramp_out"], through_start=not centred)
+
+
+def _describe(defn, model, motion: dict, com_k: float, radius: float | None, centred: bool, lift: float | None) -> str:
+    e = motion["com_ellipse"]
+    summary = defn.summary or model.name
+    where = "centred on the start" if centred else "top at the start"
+    parts = [f"{summary}: CoM ellipse x {100 * e['x'] * com_k:.3g} cm, z {100 * e['z'] * com_k:.3g} cm ({where}), "
+             f"T {e['period']:g} s, from {e['t0']:g} s to rest by {e['t_stop']:g} s"]
+    if "com_to_support" in motion:
+        a, b = motion["com_to_support"]
+        parts.insert(0, f"{summary}: CoM over the support sole ({a:g}-{b:g} s, double support)")
+        parts[1] = parts[1].split(": ", 1)[1]
+    if lift is not None:
+        s = motion["swing"]
+        parts.append(f"second foot up {100 * lift:.3g} cm ({s['t0']:g}-{s['t1']:g} s)")
+    if radius is not None:
+        h = motion["hands"]
+        start = "lowest point at" if h.get("lowest_at_start") and not centred else "centred on"
+        parts.append(f"hands {100 * radius:.3g} cm circles ({start} the start), T {h['period']:g} s, from {h['t0']:g} s")
+    return "; ".join(parts)
+
+
+def build(defn: registry.ScenarioDef, model, config=None, theta0=None, *, scale: float = 1.0,
+          centred: bool = False, radius: float | None = None, com_factor: float = 1.0) -> Scenario:
+    """The motion of scenario `defn` on `model` (see the module docstring); `scale` multiplies the CoM
+    amplitudes on top of the file's (and the leg-length) scaling, `radius` and `com_factor` are the
+    reduced hand radius and CoM factor that `scenario` chooses for a scaled motion."""
+    motion = defn.motion
     sole, theta0 = _robot_data(model, config, theta0)
-    r0 = tuple(model.com(theta0))
-    com = Constant(r0) + Ellipse(u=(0.025 * scale, 0.0, 0.0), v=(0.0, 0.0, 0.05 * scale), period=2.0, t0=0.0,
-                                 ramp_in=2.0, t_stop=12.0, ramp_out=2.0, through_start=not centred)
-    hands = {n: _hand_plan(model, n, theta0, 4.0) for n in model.extremity_names if "hand" in n}
-    if not hands:
-        raise ValueError(f"scenario 'paper' needs a hand extremity, which robot {model.name} lacks "
-                         f"(has: {', '.join(model.extremity_names) or 'none'})")
-    return _common(model, "paper", 18.0, 0.005, com, hands, ((0.0, "single"),), sole, theta0,
-                   description=f"HRP-2 sagittal: CoM ellipse x 2.5 cm, z 5 cm ({_where(centred)}), T 2 s, to rest by 12 s; "
-                               "hands 5 cm circles, T 1.5 s, from 4 s",
-                   steady=(2.0, 10.0))
-
-
-def talos_one_foot(model, config=None, theta0=None, *, scale: float = 1.0, centred: bool = False) -> Scenario:
-    """Talos: CoM over the right foot in double support, lift the left foot, ellipse and hand circles."""
-    _need(model, "talos-one-foot", ("right_hand", "left_hand", "left_foot"))
-    sole, theta0 = _robot_data(model, config, theta0)
+    k = 1.0
+    if motion.get("scale") == "leg_length":
+        k = registry.leg_length(model) / float(motion["reference_leg_length"])
+    com_k = k * scale * com_factor
     zero = np.zeros(model.nj)
-    r0 = np.asarray(model.com(theta0))
-    centre = np.array([0.5 * (sole.x_front + sole.x_back), 0.5 * (sole.y_left + sole.y_right), r0[2]])
-    com = (Constant(tuple(r0)) + Blend(tuple(centre - r0), 0.0, 2.0)
-           + Ellipse(u=(0.0125 * scale, 0.0, 0.0), v=(0.0, 0.0, 0.025 * scale), period=2.0, t0=3.0, ramp_in=2.0,
-                     t_stop=12.0, ramp_out=2.0, through_start=not centred))
-    base, _ = model.base_pose(theta0)
-    lf = base @ model.extremity("left_foot", theta0, zero).pose
-    hands = {n: _hand_plan(model, n, theta0, 4.0, bottom_at_start=not centred) for n in ("right_hand", "left_hand")}
-    # the arms' null-space posture for the circles, reached (hands still) in double support, before the switch
-    ready = plan_posture(model, hands, theta0, t_end=4.0 + 1.5 + 3.0, mean_over=1.5)
-    plans = dict(hands)
-    plans["left_foot"] = ExtremityPlan("S", Constant(tuple(lf[:3, 3])) + Blend((0.0, 0.0, 0.05), 2.0, 3.0),
-                                       lf[:3, :3].copy())
-    mirrored = Sole(sole.x_front, sole.x_back, -sole.y_right, -sole.y_left)
-    return _common(model, "talos-one-foot", 18.0, 0.005, com, plans, ((0.0, "double"), (2.0, "single")), sole,
-                   theta0, second=(lf, mirrored), posture_target=ready, posture_blend=(0.0, 1.9),
-                   description="Talos: CoM over the right foot (0-2 s, double support; the arms to a planned null-space "
-                               "posture), left foot up 5 cm (2-3 s), "
-                               f"CoM ellipse x 1.25 cm, z 2.5 cm ({_where(centred)}) from 3 s to rest by 12 s, hand circles "
-                               f"(5 cm, {'centred on' if centred else 'lowest point at'} the start) from 4 s",
-                   steady=(5.0, 10.0))
+    r0 = np.asarray(model.com(theta0), dtype=float)
+    com = Constant(tuple(r0))
+    if "com_to_support" in motion:
+        a, b = motion["com_to_support"]
+        centre = np.array([0.5 * (sole.x_front + sole.x_back), 0.5 * (sole.y_left + sole.y_right), r0[2]])
+        com = com + Blend(tuple(centre - r0), float(a), float(b))
+    com = com + _ellipse(motion["com_ellipse"], com_k, centred)
+
+    plans: dict[str, ExtremityPlan] = {}
+    posture_target, posture_blend, hand_radius = None, (0.0, 1.0), None
+    h = motion.get("hands")
+    names = hands(model)
+    if h is not None and names:
+        hand_radius = h["radius"] * k if radius is None else radius
+        lowest = bool(h.get("lowest_at_start", False)) and not centred
+        plans = {n: _hand_plan(model, n, theta0, h["t0"], radius=hand_radius, period=h["period"],
+                               bottom_at_start=lowest) for n in names}
+        if "plan_posture" in h:  # the null-space posture for the circles, reached before they start
+            posture_target = plan_posture(model, plans, theta0, t_end=h["t0"] + 3 * h["period"], mean_over=h["period"])
+            posture_blend = tuple(float(x) for x in h["plan_posture"])
+    elif h is not None and defn.planar and not names:
+        raise ValueError(f"scenario '{defn.name}' needs a hand extremity, which robot {model.name} lacks "
+                         f"(has: {', '.join(model.extremity_names) or 'none'})")
+
+    second, lift = None, None
+    if "swing" in motion or any(ph == "double" for _, ph in motion["phases"]):
+        foot = second_foot(model)
+        if foot is None:
+            raise ValueError(f"scenario '{defn.name}' needs the robot's second foot: robot {model.name} has no "
+                             "second_foot (config key second_foot = \"<extremity name>\")")
+        base, _ = model.base_pose(theta0)
+        lf = base @ model.extremity(foot, theta0, zero).pose
+        robot = model.manifest.robot
+        rect = robot.second_sole or Sole(sole.x_front, sole.x_back, -sole.y_right, -sole.y_left)
+        second = (lf, rect)
+        if "swing" in motion:
+            s = motion["swing"]
+            lift = s["lift"] * k
+            plans[foot] = ExtremityPlan("S", Constant(tuple(lf[:3, 3])) + Blend((0.0, 0.0, lift), s["t0"], s["t1"]),
+                                        lf[:3, :3].copy())
+    for n in model.extremity_names:  # what the motion does not move is held where it starts (in B)
+        if n not in plans:
+            pose = model.extremity(n, theta0, zero).pose
+            plans[n] = ExtremityPlan("B", Constant(tuple(pose[:3, 3])), pose[:3, :3].copy())
+    phases = tuple((float(t), str(ph)) for t, ph in motion["phases"])
+    return Scenario(name=defn.name, robot=model.name, duration=defn.duration, dt=defn.dt, mass=float(model.mass),
+                    planar=model.planar, com=com, extremities=plans, phases=phases, sole=sole, second_sole=second,
+                    theta0=theta0, g0=float(model.manifest.robot.g0),
+                    description=_describe(defn, model, motion, com_k, hand_radius, centred, lift),
+                    steady=None if "steady" not in motion else tuple(float(x) for x in motion["steady"]),
+                    posture_target=posture_target, posture_blend=posture_blend)
 
 
-# name -> (builder, the robot it runs on: a bundled robot's config name, see ifpc.bundled)
-SCENARIOS: dict[str, tuple[Callable[..., Scenario], str]] = {
-    "paper": (paper, "hrp2_sagittal"),
-    "talos-one-foot": (talos_one_foot, "talos_rf"),
-}
+def _reduced(defn, model, config, theta0, scale: float, centred: bool, mu: float) -> Scenario:
+    """A leg-length-scaled motion, reduced until the reach and feasibility checks pass (module docstring)."""
+    from .feasibility import check_motion, check_reach
+
+    motion = defn.motion
+    halvings = int(motion.get("halvings", 0))
+    choices = []
+    sc = build(defn, model, config, theta0, scale=scale, centred=centred)
+    k = registry.leg_length(model) / float(motion["reference_leg_length"])
+    choices.append(f"lengths scaled by leg length {registry.leg_length(model):.3f} m / "
+                   f"{float(motion['reference_leg_length']):g} m = {k:.3f}")
+    radius = None
+    h = motion.get("hands")
+    if h is not None and hands(model):
+        radius = h["radius"] * k
+        robot = model.manifest.robot
+        # half the band; a joint that starts inside its band: half its starting distance to the limit
+        band = {n: 0.5 * min(LIMIT_BAND * (hi - lo), q - lo, hi - q)
+                for n, lo, hi, q in zip(model.joint_names, robot.theta_min, robot.theta_max, sc.theta0)}
+        for n in range(halvings + 1):
+            reach = check_reach(sc, model)
+            first = reach.first_violation()
+            # the path must keep out of the inner half of the band where the controller pushes back from the limits
+            inside = [(m - band[j], t, j) for m, t, j in zip(reach.joint_margin, reach.t, reach.joint) if j]
+            worst = min(inside, default=(np.inf, 0.0, ""))
+            if first is None and worst[0] >= 0:
+                choices.append(f"hand circles of radius {100 * radius:.3g} cm: the reach check passes, the chain joints "
+                               f"keep out of the inner half of the controller's joint-limit bands")
+                break
+            why = (f"the reach check fails ({first[1]} at t = {first[0]:.2f} s)" if first is not None else
+                   f"{worst[2]} enters the inner half of its joint-limit band by {-worst[0]:.3f} rad at t = {worst[1]:.2f} s")
+            if n == halvings:
+                raise Unstandable(f"robot {model.name}: scenario '{defn.name}': the hand circles stay out of reach "
+                                  f"at radius {100 * radius:.3g} cm: {why}")
+            choices.append(f"hand radius {100 * radius:.3g} cm halved: {why}")
+            radius *= 0.5
+            sc = build(defn, model, config, theta0, scale=scale, centred=centred, radius=radius)
+    else:
+        choices.append(f"no hand circles: robot {model.name} has no extremity besides its feet")
+    half = 0.5 * min(sc.sole.x_front - sc.sole.x_back, sc.sole.y_left - sc.sole.y_right)
+    need = min(float(motion.get("zmp_margin", 0.0)), 0.4 * half)
+    factor = 1.0
+    for n in range(halvings + 1):
+        rep = check_motion(sc, mu=mu)
+        margin = rep.worst()["zmp_margin"][0]
+        if rep.feasible and margin >= need:
+            choices.append(f"CoM amplitudes x {factor:g}: ZMP margin {100 * margin:.2f} cm >= {100 * need:.2f} cm, "
+                           "f_z > 0 and friction inside the cone")
+            break
+        why = f"ZMP margin {100 * margin:.2f} cm < {100 * need:.2f} cm" if rep.feasible else \
+            f"infeasible ({', '.join(rep.violations())})"
+        if n == halvings:
+            raise Unstandable(f"robot {model.name} cannot stand scenario '{defn.name}': {why} with the CoM amplitudes "
+                              f"x {factor:g} (the solved posture puts the CoM {100 * margin:.1f} cm inside the sole)")
+        choices.append(f"CoM amplitudes halved to x {factor / 2:g}: {why}")
+        factor *= 0.5
+        sc = build(defn, model, config, theta0, scale=scale, centred=centred, radius=radius, com_factor=factor)
+    return replace(sc, choices=tuple(choices))
 
 
 def generated_folder(name: str) -> Path:
     """The bundled generated folder scenario `name` runs on (in the checkout or the installed package)."""
-    return bundled.generated_folder(SCENARIOS[name][1])
+    defn = _defn(name)
+    if not defn.robot:
+        raise ValueError(f"scenario '{name}' runs on a robot you give (--robot CONFIG or --folder FOLDER)")
+    return bundled.generated_folder(defn.robot)
 
 
-def scenario(name: str, model=None, config=None, theta0=None, *, scale: float = 1.0, centred: bool = False) -> Scenario:
-    """Build a scenario by name. model: `ifpc.runtime.load(...)` of its generated folder (default: the
-    bundled one); config: a RobotConfig for the sole and posture (default: the folder's manifest);
-    theta0: initial joint angles (default: the config's [posture]); scale: CoM oscillation amplitude factor;
-    centred: CoM ellipse centred on its starting point instead of topped by it (see the module docstring)."""
-    if name not in SCENARIOS:
-        raise UnknownScenario(f"unknown scenario '{name}' (valid: {', '.join(SCENARIOS)})")
-    builder, _ = SCENARIOS[name]
+def _defn(name: str) -> registry.ScenarioDef:
+    try:
+        return registry.get(name)
+    except KeyError:
+        raise UnknownScenario(f"unknown scenario '{name}' (valid: {', '.join(registry.names())})") from None
+
+
+def scenario(name: str, model=None, config=None, theta0=None, *, scale: float = 1.0, centred: bool = False,
+             mu: float = 1.0) -> Scenario:
+    """Build a registered scenario by name. model: `ifpc.runtime.load(...)` of a generated folder (default:
+    the scenario's bundled robot); config: a RobotConfig for the sole and posture (default: the folder's
+    manifest); theta0: initial joint angles (default: the config's [posture]); scale: CoM amplitude factor;
+    centred: CoM ellipse centred on its start instead of topped by it; mu: the friction coefficient of the
+    feasibility check that reduces a leg-length-scaled motion."""
+    defn = _defn(name)
     if model is None:
         model = load(generated_folder(name))
-    return builder(model, config, theta0, scale=scale, centred=centred)
-
-
+    if bool(model.planar) != defn.planar:
+        raise ValueError(f"scenario '{name}' needs a {'planar' if defn.planar else '3D'} robot; "
+                         f"{model.name} is {'planar' if model.planar else '3D'}")
+    if defn.motion.get("scale") == "leg_length":
+        return _reduced(defn, model, config, theta0, scale, centred, mu)
+    return build(defn, model, config, theta0, scale=scale, centred=centred)

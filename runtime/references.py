@@ -147,6 +147,7 @@ class Scenario:
     # joint posture reference: theta0, blended (septic smoothstep) into posture_target over posture_blend (s)
     posture_target: np.ndarray | None = None
     posture_blend: tuple[float, float] = (0.0, 1.0)
+    choices: tuple[str, ...] = ()  # what the planner chose for this robot and why (ifpc.runtime.planning)
     _nodes: np.ndarray = field(init=False, repr=False)
     _cum: np.ndarray = field(init=False, repr=False)
 

@@ -33,6 +33,18 @@ position references.  The state is never written during a run; external pushes
 (``Harness.pushes``, :class:`ifpc.sim.faults.PushSchedule`) are forces set before each
 physics step.
 
+Torque mode (``WorldOptions(mode="torque")``, :mod:`ifpc.sim.torque` for the torques): every tick
+the harness writes ``Command.tau`` to the joint motors and the low-gain joint PD's target once,
+both held over the period (zero-order hold, no Python between the physics steps).  The PD target
+is the reference at the middle of the period, ``theta_k - h/2 dtheta_k`` (the mean of the
+segment from theta_{k-1} to theta_k = theta_{k-1} + h dtheta_k), at velocity ``dtheta_k``.
+MuJoCo clamps each joint's total actuator force (motor + PD) to its effort limit; the harness
+counts what it would clamp at the tick's state: the log columns ``tau_sat`` (joints whose
+``tau + kp (target - theta) + kv (dtheta_target - dtheta)`` exceeds its limit) and
+``tau_max_ratio`` (max over the joints of that total over its limit), and ``Log.meta``
+``tau_sat_ticks`` (ticks with a saturated joint) and ``tau_sat_joint_ticks`` (their sum).
+With pushes the physics steps run one by one, each after its push force is set.
+
 A :class:`Sample` is what one tick measures: the joint state and base pose the
 controller is given (as a real robot's encoders and IMU would give them), the
 ground wrench at RF from the contacts and from the ankle force/torque sensors,
@@ -59,10 +71,12 @@ __all__ = ["Harness", "Sample", "Command", "Log", "posture_hold"]
 @dataclass
 class Command:
     """What a policy writes at one tick: joint angle references (generated joint order), optional rates,
-    extra log columns (references, status), and ``stop`` to end the run."""
+    the feed-forward joint torques of torque mode (ignored in angle mode), extra log columns (references,
+    status), and ``stop`` to end the run."""
 
     theta_ref: np.ndarray
     dtheta_ref: np.ndarray | None = None
+    tau: np.ndarray | None = None
     row: dict = field(default_factory=dict)
     stop: bool = False
 
@@ -174,6 +188,8 @@ class Harness:
         self._seg_start = None      # (position, velocity) servo target at the start of the segment
         self.rf0 = None
         self.com0 = None
+        self.torque = world.mode == "torque"
+        self._tau = np.zeros(world.nj)  # torque mode: the motor torques of this period
         #: external forces applied every physics step (an :class:`ifpc.sim.faults.PushSchedule`), or None
         self.pushes = None
 
@@ -187,6 +203,7 @@ class Harness:
         self._dtheta_prev = self._dtheta_ref.copy()
         self._seg = None
         self._seg_start = (self._theta_ref.copy(), self._dtheta_ref.copy())
+        self._tau = np.zeros_like(self._theta_ref)
         d = self.world.data
         self.rf0 = d.site_xpos[self.world.support.site].copy()
         self.com0 = d.subtree_com[self.world.root_body].copy()
@@ -253,10 +270,21 @@ class Harness:
             self._dtheta_ref = np.asarray(dtheta_ref, dtype=float).copy()
         self._seg = True
 
+    def set_torque(self, tau) -> None:
+        """Set the motor torques for the coming control period (torque mode)."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.world.nj,):
+            raise ValueError(f"tau: expected shape ({self.world.nj},), got {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            raise FloatingPointError("tau is not finite")
+        self._tau = tau.copy()
+
     def servo_targets(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """(position, velocity) servo targets at ``tau`` s into the current control period."""
         p0, v0, p1, v1 = self._theta_prev, self._dtheta_prev, self._theta_ref, self._dtheta_ref
         h = self.control_dt
+        if self.torque:  # the low-gain PD holds the middle of the period
+            return p1 - 0.5 * h * v1, v1
         if self.servo_interp == "hold":
             return p1, v1
         if self.servo_interp == "linear":
@@ -278,8 +306,22 @@ class Harness:
         vel = (d00 * p0 + d01 * p1) / h + d10 * v0 + d11 * v1
         return pos, vel
 
+    def saturation(self, theta_ref, dtheta_ref, tau) -> tuple[int, float]:
+        """Torque mode: (joints whose total actuator torque at the current state, ``tau`` plus the PD on the
+        period's target, exceeds its effort limit; the max over the joints of that total over its limit)."""
+        w, d = self.world, self.world.data
+        v = np.asarray(dtheta_ref, dtype=float)
+        pos = np.asarray(theta_ref, dtype=float) - 0.5 * self.control_dt * v
+        total = tau + w.kp * (pos - d.qpos[w.theta_qadr]) + w.kv * (v - d.qvel[w.theta_dadr])
+        limit = np.where(total >= 0.0, w.effort[:, 1], -w.effort[:, 0])
+        ratio = np.abs(total) / limit
+        return int(np.count_nonzero(ratio > 1.0)), float(np.max(ratio, initial=0.0))
+
     def advance(self) -> None:
         """Run the physics over one control period with the servos tracking the references."""
+        if self.torque:
+            self._advance_torque()
+            return
         w, m, d = self.world, self.world.model, self.world.data
         act, ratio = w.theta_act, w.kv / w.kp
         ts = m.opt.timestep
@@ -288,6 +330,19 @@ class Harness:
             d.ctrl[act] = pos + ratio * vel
             if self.pushes is not None:
                 self.pushes.apply(d)
+            mujoco.mj_step(m, d)
+
+    def _advance_torque(self) -> None:
+        """One control period of torque mode: motor torques and PD target held (zero-order hold)."""
+        w, m, d = self.world, self.world.model, self.world.data
+        pos, vel = self.servo_targets(0.0)
+        d.ctrl[w.theta_act] = pos + w.kv / w.kp * vel
+        d.ctrl[w.motor_act] = self._tau
+        if self.pushes is None:
+            mujoco.mj_step(m, d, nstep=self.substeps)
+            return
+        for _ in range(self.substeps):
+            self.pushes.apply(d)
             mujoco.mj_step(m, d)
 
     # -- loop -------------------------------------------------------------------------
@@ -311,6 +366,8 @@ class Harness:
         t0 = self.time
         wall0 = time.perf_counter()
         meta = {"fell": False, "t_fall": None, "stopped": None, "ticks": 0}
+        if self.torque:
+            meta["tau_sat_ticks"] = meta["tau_sat_joint_ticks"] = 0
         try:
             for k in range(n + 1):
                 s = self.sample()
@@ -321,6 +378,8 @@ class Harness:
                     meta["fell"], meta["t_fall"] = True, t
                 cmd = policy(t, s)
                 row.update(cmd.row)
+                if self.torque:
+                    self._check_torque(cmd, row, meta)
                 log.add(row)
                 meta["ticks"] = k + 1
                 if (s.fell and stop_on_fall) or cmd.stop or k == n:
@@ -330,6 +389,8 @@ class Harness:
                         meta["stopped"] = "fell"
                     break
                 self.command(cmd.theta_ref, cmd.dtheta_ref)
+                if self.torque:
+                    self.set_torque(cmd.tau)
                 self.advance()
                 if not np.all(np.isfinite(self.world.data.qpos)):
                     meta["fell"], meta["t_fall"], meta["stopped"] = True, t, "diverged"
@@ -343,6 +404,18 @@ class Harness:
         meta["sim_time"] = self.time - t0
         log.meta = meta
         return log
+
+    def _check_torque(self, cmd: Command, row: dict, meta: dict) -> None:
+        """Torque mode: the command has torques; its saturation goes to the row (tau_sat, tau_max_ratio) and meta."""
+        if cmd.tau is None:
+            raise ValueError("torque mode: the policy's Command has no tau (feed-forward joint torques)")
+        dtheta_ref = cmd.dtheta_ref
+        if dtheta_ref is None:  # as command() will take it: the slope of the references
+            dtheta_ref = (np.asarray(cmd.theta_ref, dtype=float) - self._theta_ref) / self.control_dt
+        n, ratio = self.saturation(cmd.theta_ref, dtheta_ref, np.asarray(cmd.tau, dtype=float))
+        row["tau_sat"], row["tau_max_ratio"] = n, ratio
+        meta["tau_sat_ticks"] += int(n > 0)
+        meta["tau_sat_joint_ticks"] += n
 
 
 def default_columns(s: Sample, world: World) -> dict:

@@ -8,14 +8,19 @@ URDF files are cleaned before MuJoCo sees them:
 
 * ``package://`` mesh paths become absolute paths (the package is resolved
   against the example-robot-data share folder and the URDF's own folders);
-* every ``<visual>`` element and every mesh ``<collision>`` is dropped (MuJoCo
-  cannot read the DAE meshes, and only ``<inertial>`` matters for the model
-  terms); primitive collision shapes (box, cylinder, sphere) are kept;
+* every mesh ``<collision>`` is dropped (MuJoCo cannot read the DAE meshes,
+  and only ``<inertial>`` matters for the model terms); primitive collision
+  shapes (box, cylinder, sphere) are kept;
+* every ``<visual>`` element is dropped, except with ``visuals=True`` (for a
+  video) those MuJoCo can build: primitive shapes and existing STL / OBJ / MSH
+  mesh files (a DAE visual is dropped).  MuJoCo's URDF parser makes them
+  non-colliding geoms (contype = conaffinity = 0) of the visual group 1;
 * a ``<mujoco><compiler .../></mujoco>`` block is added with
-  ``discardvisual="true" strippath="false" fusestatic="false"`` (fixed-joint
+  ``discardvisual="true"`` (``"false"`` with ``visuals=True``),
+  ``strippath="false" fusestatic="false"`` (fixed-joint
   links stay bodies, so names such as ``right_sole_link`` exist) and
   ``inertiafromgeom="false"`` (masses and inertias come only from
-  ``<inertial>``, never from collision geometry).
+  ``<inertial>``, never from collision or visual geometry).
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ PLANAR_ROOT_JOINTS = (
     ("root_pitch", mujoco.mjtJoint.mjJNT_HINGE, (0.0, 1.0, 0.0)),
 )
 _PRIMITIVE_GEOMETRY = {"box", "cylinder", "sphere"}
+#: mesh files MuJoCo reads (not DAE)
+_MESH_SUFFIXES = {".stl", ".obj", ".msh"}
 _PACKAGE_PREFIX = "package://"
 
 
@@ -74,8 +81,8 @@ def _resolve_package_uri(uri: str, urdf_path: Path) -> str:
     Candidates, first existing wins: ``<share>/<package>/<rest>``,
     ``<share>/example-robot-data/robots/<package>/<rest>`` for every share
     folder, then the URDF folder's ancestors named ``<package>``.  If none
-    exists the first candidate is returned (mesh collisions are dropped anyway,
-    so an unresolved path only matters for callers that keep meshes).
+    exists the first candidate is returned (a visual whose mesh file does not
+    exist is dropped; mesh collisions are dropped anyway).
     """
     rest = uri[len(_PACKAGE_PREFIX):]
     package, _, relative = rest.partition("/")
@@ -92,16 +99,39 @@ def _resolve_package_uri(uri: str, urdf_path: Path) -> str:
     return str(candidates[0])
 
 
-def clean_urdf(urdf_path: str | os.PathLike) -> str:
-    """The URDF text MuJoCo is given (see the module docstring)."""
+def _shapes(element: ET.Element) -> list[ET.Element]:
+    """The geometry shapes of a ``<visual>`` or ``<collision>`` element."""
+    geometry = element.find("geometry")
+    return [] if geometry is None else list(geometry)
+
+
+def _primitive(element: ET.Element) -> bool:
+    """Whether the element's geometry is made of primitive shapes only."""
+    shapes = _shapes(element)
+    return bool(shapes) and all(s.tag in _PRIMITIVE_GEOMETRY for s in shapes)
+
+
+def _loadable_mesh(shape: ET.Element) -> bool:
+    """Whether the shape is a mesh whose (resolved) file MuJoCo can read."""
+    fname = Path(shape.get("filename", ""))
+    return shape.tag == "mesh" and fname.suffix.lower() in _MESH_SUFFIXES and fname.is_file()
+
+
+def _loadable(element: ET.Element) -> bool:
+    """Whether MuJoCo can build every shape of the element (primitives, STL / OBJ / MSH meshes)."""
+    shapes = _shapes(element)
+    return bool(shapes) and all(s.tag in _PRIMITIVE_GEOMETRY or _loadable_mesh(s) for s in shapes)
+
+
+def clean_urdf(urdf_path: str | os.PathLike, *, visuals: bool = False) -> str:
+    """The URDF text MuJoCo is given (see the module docstring); ``visuals`` keeps the loadable visuals."""
     urdf_path = Path(urdf_path).resolve()
     tree = ET.parse(urdf_path)
     robot = tree.getroot()
     if robot.tag != "robot":
         raise ValueError(f"{urdf_path}: root element is <{robot.tag}>, not <robot>")
 
-    # resolve every mesh filename (kept meshes only remain in collisions we drop,
-    # but a later caller may keep them: resolve all)
+    # resolve every mesh filename (the visuals kept with visuals=True need them)
     for mesh in robot.iter("mesh"):
         fname = mesh.get("filename", "")
         if fname.startswith(_PACKAGE_PREFIX):
@@ -113,11 +143,10 @@ def clean_urdf(urdf_path: str | os.PathLike) -> str:
 
     for link in robot.findall("link"):
         for visual in link.findall("visual"):
-            link.remove(visual)
+            if not (visuals and _loadable(visual)):
+                link.remove(visual)
         for collision in link.findall("collision"):
-            geometry = collision.find("geometry")
-            shapes = [] if geometry is None else [child.tag for child in geometry]
-            if not shapes or any(s not in _PRIMITIVE_GEOMETRY for s in shapes):
+            if not _primitive(collision):
                 link.remove(collision)
 
     for old in robot.findall("mujoco"):
@@ -127,7 +156,7 @@ def clean_urdf(urdf_path: str | os.PathLike) -> str:
         mj,
         "compiler",
         {
-            "discardvisual": "true",
+            "discardvisual": "false" if visuals else "true",
             "strippath": "false",
             "fusestatic": "false",
             "inertiafromgeom": "false",
@@ -139,8 +168,8 @@ def clean_urdf(urdf_path: str | os.PathLike) -> str:
     return ET.tostring(robot, encoding="unicode")
 
 
-def _load_urdf(path: Path) -> mujoco.MjSpec:
-    text = clean_urdf(path)
+def _load_urdf(path: Path, visuals: bool) -> mujoco.MjSpec:
+    text = clean_urdf(path, visuals=visuals)
     # from_file on a temporary copy (rather than from_string) keeps any relative
     # asset resolution anchored in a real folder; all paths are absolute anyway.
     with tempfile.TemporaryDirectory(prefix="ifpc_urdf_") as tmp:
@@ -199,14 +228,16 @@ def _add_root(spec: mujoco.MjSpec, root: str) -> None:
 # --------------------------------------------------------------------------- API
 
 
-def load_spec(model_path: str | os.PathLike, *, root: str = "free") -> mujoco.MjSpec:
+def load_spec(model_path: str | os.PathLike, *, root: str = "free", visuals: bool = False) -> mujoco.MjSpec:
     """An ``MjSpec`` of the robot with the requested root.
 
     ``root="free"`` adds a free joint to the top body, ``"planar"`` adds slide-x,
     slide-z, hinge-y joints named ``root_x``, ``root_z``, ``root_pitch``,
     ``"fixed"`` adds nothing.  An MJCF file's own root joints (a free joint, or
     the planar triple on the top body) are deleted first.  Joint names are those
-    of the model file.
+    of the model file.  ``visuals=True`` keeps a URDF's loadable visuals (see
+    :func:`clean_urdf`; loading the meshes takes time); an MJCF file keeps its
+    geoms either way.
     """
     if root not in ROOT_KINDS:
         raise ValueError(f"root must be one of {ROOT_KINDS}, got {root!r}")
@@ -215,7 +246,7 @@ def load_spec(model_path: str | os.PathLike, *, root: str = "free") -> mujoco.Mj
         raise FileNotFoundError(path)
     suffix = path.suffix.lower()
     if suffix == ".urdf":
-        spec = _load_urdf(path)
+        spec = _load_urdf(path, visuals)
     elif suffix in (".xml", ".mjcf"):
         spec = mujoco.MjSpec.from_file(str(path))
         for joint in _root_joints(_top_body(spec)):
@@ -224,7 +255,7 @@ def load_spec(model_path: str | os.PathLike, *, root: str = "free") -> mujoco.Mj
         # sniff the root element
         root_tag = ET.parse(path).getroot().tag
         if root_tag == "robot":
-            spec = _load_urdf(path)
+            spec = _load_urdf(path, visuals)
         elif root_tag == "mujoco":
             spec = mujoco.MjSpec.from_file(str(path))
             for joint in _root_joints(_top_body(spec)):

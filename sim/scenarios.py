@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,13 +37,17 @@ from ifpc.manifest import Manifest
 from ifpc.runtime.references import controller_reference
 from ifpc.sim.faults import Faults, PushSchedule, Sensors
 from ifpc.sim.harness import Command, Harness, Log, posture_hold
+from ifpc.sim.torque import joint_torques, second_foot_jacobian, share_wrench, torque_command
 from ifpc.sim.world import FrameError, ServoParams, WorldOptions, build_world
 
-__all__ = ["SIM_SCENARIOS", "SimSpec", "ScenarioError", "InfeasibleReference", "RunResult", "run_scenario",
+__all__ = ["SimSpec", "sim_spec", "ScenarioError", "InfeasibleReference", "RunResult", "run_scenario",
            "prepare", "simulate", "Trial", "CONTROLLERS"]
 
 #: what drives the servos: the IFPC controller, or the servos alone holding the initial posture
 CONTROLLERS = ("ifpc", "hold")
+#: angle mode (the controller's joint references to stiff position servos, as on HRP-2) or torque mode (eq. 13's
+#: torques to motors, ifpc.sim.torque, beside a low-gain joint PD on the references, ifpc.sim.world.ServoParams)
+MODES = ("angle", "torque")
 
 
 class ScenarioError(ValueError):
@@ -56,38 +60,42 @@ class InfeasibleReference(ScenarioError):
 
 @dataclass(frozen=True)
 class SimSpec:
-    """How a motion scenario is simulated."""
+    """How a registered scenario (ifpc.registry) is simulated on one robot: its ``[sim]`` table, its checks,
+    and the feet and extremities the robot gives it."""
 
     name: str
     feet: tuple[str, ...]                  # sole frames (first: the support foot S)
     hands: tuple[str, ...]                 # extremities logged as hand_* (Figs. 5-6)
     swing: str | None                      # swing-foot extremity (logged in S)
-    needs: tuple[str, ...]                 # extremities the scenario cannot run without
     planar: bool
     windows: dict = field(default_factory=lambda: {"0-12 s": (0.0, 12.0), "12-18 s": (12.0, 18.0)})
     marks: tuple = ()
     servo: ServoParams = field(default_factory=ServoParams)
     settle: float = 0.5                    # s standing with the servos holding the posture before t = 0
-    notes: tuple[str, ...] = ()
+    checks: tuple = ()                     # ifpc.registry.Check
+    notes: tuple[str, ...] = ()            # report notes: formats over the metrics (ifpc.registry.fill)
 
 
-SIM_SCENARIOS: dict[str, SimSpec] = {
-    "paper": SimSpec(
-        name="paper", feet=("RF",), hands=("hand",), swing=None, needs=("hand",), planar=True,
-        marks=((4.0, "hands start"), (12.0, "CoM at rest")),
-        # HRP-2-like rotors behind ~100-200:1 gears; both sides lumped, hence doubled
-        servo=ServoParams(bandwidth_hz=20.0, damping_ratio=1.0,
-                          armature=(("hip", 1.0), ("knee", 1.0), ("ankle", 1.0), ("chest", 1.0), ("*", 0.4))),
-    ),
-    "talos-one-foot": SimSpec(
-        name="talos-one-foot", feet=("right_sole_link", "left_sole_link"), hands=("right_hand", "left_hand"),
-        swing="left_foot", needs=("right_hand", "left_hand", "left_foot"), planar=False,
-        marks=((2.0, "single support"), (3.0, "foot up, CoM ellipse"), (4.0, "hands start"), (12.0, "CoM at rest")),
-        settle=2.0,  # the left sole starts 0.3 mm above the floor: let the lateral sway of the drop die out
-        servo=ServoParams(bandwidth_hz=20.0, damping_ratio=1.0,
-                          armature=(("leg_*", 0.5), ("torso_*", 0.5), ("arm_*_[1-4]_joint", 0.2), ("*", 0.1))),
-    ),
-}
+def sim_spec(defn, model, config) -> SimSpec:
+    """The SimSpec of scenario file `defn` on a generated model and its config."""
+    from ifpc.registry import leg_length
+    from ifpc.runtime.planning import hands, second_foot
+
+    motion, sim = defn.motion, defn.sim
+    double = any(ph == "double" for _, ph in motion["phases"])
+    foot = second_foot(model) if double or "swing" in motion else None
+    frames = {e.name: e.frame for e in config.extremities}
+    feet = (config.support_frame,) + ((frames[foot],) if foot is not None else ())
+    servo = sim.get("servo", {})
+    params = ServoParams(bandwidth_hz=float(servo["bandwidth_hz"]), damping_ratio=float(servo["damping_ratio"]),
+                         armature=tuple((str(g), float(v)) for g, v in servo.get("armature", ())),
+                         armature_rule=0.0 if "armature" in servo else float(servo["armature_rule"]),
+                         length=leg_length(model))
+    return SimSpec(name=defn.name, feet=feet, hands=tuple(hands(model)) if "hands" in motion else (),
+                   swing=foot if "swing" in motion else None, planar=defn.planar,
+                   windows={str(k): (float(a), float(b)) for k, a, b in sim.get("windows", ())},
+                   marks=tuple((float(t), str(x)) for t, x in sim.get("marks", ())), servo=params,
+                   settle=float(sim.get("settle", 0.5)), checks=defn.checks, notes=tuple(defn.notes))
 
 
 @dataclass
@@ -137,47 +145,70 @@ def _config_of(model):
     return load_config(m.config_path)
 
 
-def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, timestep: float = 0.0005,
+def _folder(defn, folder, robot) -> Path:
+    """The generated folder a run uses: --folder, the derived (cached) folder of --robot, or the scenario's bundled robot."""
+    from ifpc import bundled
+    from ifpc.derive.config import ConfigError
+    from ifpc.runtime.build import derived
+
+    if folder is not None and robot is not None:
+        raise ScenarioError("give --robot CONFIG or --folder FOLDER, not both")
+    if robot is not None:
+        try:
+            return derived(bundled.config_path(robot))
+        except ConfigError as exc:
+            raise ScenarioError(str(exc).splitlines()[0]) from None
+    if folder is not None:
+        return Path(folder)
+    if not defn.robot:
+        raise ScenarioError(f"scenario '{defn.name}' runs on a robot you give: --robot CONFIG (or --folder FOLDER)")
+    return bundled.generated_folder(defn.robot)
+
+
+def prepare(name: str, *, folder=None, robot=None, mu: float = 1.0, scale: float = 1.0, timestep: float = 0.0005,
             world_options: dict | None = None, posture: dict | None = None, faults: Faults | None = None):
     """(spec, generated model, config, motion scenario, world, feasibility report), checked before simulating.
-    ``faults``: its mass and CoM errors go into the simulated robot (the generated model is unchanged).
+    ``folder``: a generated folder; ``robot``: a robot config (or bundled name), derived once per content
+    (ifpc.runtime.build.derived); neither: the scenario's bundled robot. ``faults``: its mass and CoM errors
+    go into the simulated robot (the generated model is unchanged).
 
-    Raises :class:`ScenarioError` (unknown scenario, missing frames) or
+    Raises :class:`ScenarioError` (unknown scenario, missing keys or frames, a robot that cannot stand) or
     :class:`InfeasibleReference`.
     """
+    from ifpc import registry
     from ifpc.runtime import load
     from ifpc.runtime.feasibility import check_motion
-    from ifpc.runtime.planning import SCENARIOS, generated_folder, scenario
+    from ifpc.runtime.planning import scenario
 
-    if name not in SIM_SCENARIOS or name not in SCENARIOS:
-        valid = ", ".join(n for n in SIM_SCENARIOS if n in SCENARIOS)
-        raise ScenarioError(f"unknown scenario '{name}' (valid: {valid})")
-    spec = SIM_SCENARIOS[name]
+    try:
+        defn = registry.get(name)
+    except KeyError:
+        raise ScenarioError(f"unknown scenario '{name}' (valid: {', '.join(registry.names())})") from None
     if not (mu > 0 and math.isfinite(mu)):
         raise ScenarioError(f"--mu must be a positive number, got {mu}")
-    model = load(Path(folder) if folder is not None else generated_folder(name))
+    model = load(_folder(defn, folder, robot))
     config = _config_of(model)
-    if bool(model.planar) != spec.planar:
-        kind = "planar" if spec.planar else "3D"
+    robot_m = model.manifest.robot
+    if bool(model.planar) != defn.planar:
+        kind = "planar" if defn.planar else "3D"
         raise ScenarioError(f"scenario '{name}' needs a {kind} robot; {model.name} is {'planar' if model.planar else '3D'}")
-    missing = [e for e in spec.needs if e not in model.extremity_names]
-    if missing:
-        raise ScenarioError(f"robot {model.name} has no extremity '{missing[0]}' that scenario '{name}' needs "
-                            f"(has: {', '.join(model.extremity_names) or 'none'})")
+    needs_foot = "swing" in defn.motion or any(ph == "double" for _, ph in defn.motion["phases"])
+    if needs_foot and robot_m.second_foot is None:
+        raise ScenarioError(f"{config.path}: no second_foot: scenario '{name}' needs the other foot "
+                            f"(add second_foot = \"<extremity name>\"; extremities: {', '.join(model.extremity_names) or 'none'})")
+    # the soles as derived (a config without [sole] has it from the foot's geometry, recorded in the manifest)
+    config = replace(config, sole=robot_m.sole, second_sole=robot_m.second_sole)
     if config.sole is None:
         raise ScenarioError(f"{config.path}: no [sole] table (scenario '{name}' needs the sole rectangle)")
-    feet = list(spec.feet)
-    feet[0] = config.support_frame
-    if len(feet) > 1:  # the other feet: frames of the swing extremity
-        ext = {e.name: e.frame for e in config.extremities}
-        if spec.swing not in ext:
-            raise ScenarioError(f"robot {model.name} has no extremity '{spec.swing}' that scenario '{name}' needs")
-        feet[1] = ext[spec.swing]
+    spec = sim_spec(defn, model, config)
     unknown = sorted(set(posture or {}) - set(model.joint_names))
     if unknown:
         raise ScenarioError(f"posture override: no joint '{unknown[0]}' in {model.name}")
-    theta0 = np.array([{**config.posture, **(posture or {})}.get(n, 0.0) for n in model.joint_names])
-    sc = scenario(name, model, config, theta0, scale=scale)
+    theta0 = np.array([{**dict(zip(model.joint_names, robot_m.posture)), **(posture or {})}[n] for n in model.joint_names])
+    try:
+        sc = scenario(name, model, config, theta0, scale=scale, mu=mu)
+    except ValueError as exc:  # a robot that lacks what the motion needs, or cannot stand it
+        raise ScenarioError(str(exc)) from None
     rep = check_motion(sc, mu=mu)
     if not rep.feasible:
         what = {"zmp_margin": "ZMP outside the support polygon", "fz": "f_z < 0 (contact lost)",
@@ -188,7 +219,7 @@ def prepare(name: str, *, folder=None, mu: float = 1.0, scale: float = 1.0, time
         raise InfeasibleReference(f"infeasible reference for scenario '{name}': {what[k]} "
                                   f"(margin {v:.4g} {rep.UNITS[k]} at t = {tv:.3f} s); nothing simulated")
     faults = faults or Faults()
-    options = WorldOptions(**{**dict(timestep=timestep, mu=mu, feet=tuple(feet), servo=spec.servo,
+    options = WorldOptions(**{**dict(timestep=timestep, mu=mu, feet=spec.feet, servo=spec.servo,
                                      mass_error=faults.mass_error, com_error=faults.com_error),
                               **(world_options or {})})
     try:
@@ -264,7 +295,14 @@ class _ControllerPolicy:
         self.joints["t"].append(t)
         self.joints["theta"].append(s.state.theta.copy())
         self.joints["theta_ref"].append(self.prev_theta_ref)
-        return Command(theta_ref, dtheta_ref, row=row)
+        tau = None
+        if self.world.mode == "torque":  # eq. 13, the second foot's share of the ground wrench through its chain
+            cmd = torque_command(res, st, self.model, _soles(self.sc), ref.phase, second_foot=self.spec.swing,
+                                 mu=self.world.options.mu)
+            tau = cmd.tau
+            row["share_rf"] = cmd.feet.alpha
+            row["cop_clipped"] = int(cmd.feet.clipped)
+        return Command(theta_ref, dtheta_ref, row=row, tau=tau)
 
 
 def _cmd_row(row, W, planar):
@@ -316,6 +354,25 @@ def _extremity_rows(row, ref, s, spec, planar):
         row[f"{spec.swing}_err"] = float(np.linalg.norm(T[:3, 3] - e.pos))
 
 
+def _soles(sc) -> tuple:
+    """(support sole, second sole) of a scenario, each in its own sole frame (the support one twice without a second foot)."""
+    return (sc.sole, sc.second_sole[1] if sc.second_sole is not None else sc.sole)
+
+
+def torque_hold(model, sc, spec, mu: float):
+    """Torque mode's posture hold: the static torques of theta0 (g1, with the second foot's share of g2 through
+    its chain in double support) and the low-gain PD on theta0."""
+    theta0 = np.asarray(sc.theta0, dtype=float)
+    tau = model.gravity(theta0)
+    if sc.phases[0][1] == "double" and spec.swing is not None:
+        T_l, J_l = second_foot_jacobian(model, theta0, spec.swing)
+        tau = joint_torques(tau, J_l, share_wrench(model.g2(theta0), _soles(sc), T_l, mu=mu).lf)
+
+    def policy(t, s):
+        return Command(theta0, np.zeros_like(theta0), tau=tau)
+    return policy
+
+
 def _make_controller(model, sc, s0):
     """The IFPC controller of the generated folder, its references starting at the angles the
     servos hold (``s0.theta_servo``; the measured ``s0.state.theta`` differ by the servos'
@@ -340,11 +397,11 @@ def _check_faults(name: str, faults: Faults, T: float, planar: bool) -> None:
             raise ScenarioError(f"--push {p}: starts at t = {p.t:g} s, at or after the end of the run ({T:g} s)")
 
 
-def simulate(name: str, *, duration: float | None = None, folder=None, mu: float = 1.0, scale: float = 1.0,
+def simulate(name: str, *, duration: float | None = None, folder=None, robot=None, mu: float = 1.0, scale: float = 1.0,
              settle: float | None = None, timestep: float = 0.0005, controller: str = "ifpc",
              faults: Faults | None = None, controller_factory=None, world_options: dict | None = None,
              servo_interp: str = "accel", posture: dict | None = None, video_path=None,
-             progress: bool | str = False) -> Trial:
+             progress: bool | str = False, mode: str = "angle") -> Trial:
     """Settle, then run scenario ``name`` for ``duration`` s (default: all of it) with ``controller``
     ("ifpc": the IFPC controller on the measured state; "hold": the servos holding the initial
     posture, reading no measurement) under ``faults``; stops early on a fall. No file is written
@@ -352,7 +409,12 @@ def simulate(name: str, *, duration: float | None = None, folder=None, mu: float
     if controller not in CONTROLLERS:
         raise ScenarioError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
     faults = faults or Faults()
-    spec, model, config, sc, world, feas = prepare(name, folder=folder, mu=mu, scale=scale, timestep=timestep,
+    if mode not in MODES:
+        raise ScenarioError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
+    world_options = {"mode": mode, **(world_options or {})}
+    if video_path is not None:  # the robot's visual meshes, for the video only (they change no physics)
+        world_options = {"visual_meshes": True, **(world_options or {})}
+    spec, model, config, sc, world, feas = prepare(name, folder=folder, robot=robot, mu=mu, scale=scale, timestep=timestep,
                                                    world_options=world_options, posture=posture, faults=faults)
     T = sc.duration if duration is None else float(duration)
     if not (T > 0 and math.isfinite(T)):
@@ -367,9 +429,10 @@ def simulate(name: str, *, duration: float | None = None, folder=None, mu: float
     ext_frames = {e.name: e.frame for e in config.extremities}
     h = Harness(world, control_dt=sc.dt, frames=ext_frames, servo_interp=servo_interp)
     h.reset(sc.theta0)
+    hold = torque_hold(model, sc, spec, mu) if mode == "torque" else posture_hold(sc.theta0)
     settle = spec.settle if settle is None else float(settle)
     if settle > 0:  # stand with the servos holding the posture: the contact reaches its static state
-        h.run(posture_hold(sc.theta0), settle, stop_on_fall=True)
+        h.run(hold, settle, stop_on_fall=True)
     pushes = None
     if faults.pushes:
         pushes = h.pushes = PushSchedule(faults.pushes, world.base_body, t0=h.time, timestep=world.model.opt.timestep)
@@ -381,7 +444,7 @@ def simulate(name: str, *, duration: float | None = None, folder=None, mu: float
         sensors = Sensors(sc.dt, noise=faults.noise, delay=faults.delay, seed=faults.seed) if faults.sensing else None
         policy = ctrl_policy = _ControllerPolicy(ctrl, sc, world, spec, model, refs, sensors)
     else:
-        policy = posture_hold(sc.theta0)
+        policy = hold
     if recorder is not None:
         inner = policy
 
@@ -406,19 +469,19 @@ def simulate(name: str, *, duration: float | None = None, folder=None, mu: float
     return Trial(spec, model, config, sc, world, feas, log, T, settle, faults, ctrl_policy, recorder)
 
 
-def run_scenario(name: str, out=None, *, duration: float | None = None, folder=None, mu: float = 1.0,
+def run_scenario(name: str, out=None, *, duration: float | None = None, folder=None, robot=None, mu: float = 1.0,
                  scale: float = 1.0, video: bool = False, progress: bool = True, settle: float | None = None,
                  timestep: float = 0.0005, controller_factory=None, write: bool = True,
                  world_options: dict | None = None, servo_interp: str = "accel",
-                 posture: dict | None = None, faults: Faults | None = None) -> RunResult:
+                 posture: dict | None = None, faults: Faults | None = None, mode: str = "angle") -> RunResult:
     """Run one scenario closed loop and write its outputs to ``out`` (see the module docstring)."""
     from ifpc.sim.metrics import compute_metrics
     from ifpc.sim.report import plot_all, summary_lines, write_report
 
     wall0 = time.perf_counter()
-    trial = simulate(name, duration=duration, folder=folder, mu=mu, scale=scale, settle=settle, timestep=timestep,
+    trial = simulate(name, duration=duration, folder=folder, robot=robot, mu=mu, scale=scale, settle=settle, timestep=timestep,
                      faults=faults, controller_factory=controller_factory, world_options=world_options,
-                     servo_interp=servo_interp, posture=posture,
+                     servo_interp=servo_interp, posture=posture, mode=mode,
                      video_path=Path(out) / "video.mp4" if video else None,
                      progress=f"ifpc sim {name}" if progress else False)
     spec, model, config, sc, world, log, T = trial.spec, trial.model, trial.config, trial.sc, trial.world, trial.log, trial.duration
@@ -439,6 +502,12 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
     extra["mu"] = mu
     extra["scale"] = scale
     status = log.columns.get("status", [])
+    extra["planner_choices"] = list(sc.choices)
+    extra["mode"] = world.mode
+    if world.mode == "torque":
+        extra["tau_sat_ticks"] = log.meta.get("tau_sat_ticks", 0)
+        extra["tau_sat_joint_ticks"] = log.meta.get("tau_sat_joint_ticks", 0)
+        extra["tau_max_ratio"] = _nanmax(log["tau_max_ratio"]) if "tau_max_ratio" in log else None
     extra["status_not_ok"] = int(sum(1 for x in status if str(x).lower() not in ("ok", "0", "0.0")))
     extra["faults"] = trial.faults.as_dict()
     metrics = compute_metrics(log, windows=windows, polygons=polygons, planar=world.planar,
@@ -446,7 +515,7 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
     metrics["scenario"] = name
     metrics["robot"] = model.name
     metrics["total_wall_time"] = time.perf_counter() - wall0
-    checks = evaluate(name, metrics, T)
+    checks = evaluate(spec, metrics, T)
 
     figures = []
     outp = None
@@ -469,7 +538,7 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
             extra_notes.append(f"[video.mp4](video.mp4): {rec.frames} frames at {rec.fps} fps, offscreen "
                                f"(MuJoCo renderer), side view following the CoM; {LEGEND}.")
         write_report(outp, title=f"ifpc sim {name} ({model.name})", description=_description(sc, spec, T, world, metrics.get("t_fall")),
-                     metrics=metrics, figures=figures, notes=notes(name, metrics) + extra_notes, checks=checks,
+                     metrics=metrics, figures=figures, notes=notes(spec, metrics) + extra_notes, checks=checks,
                      faults=trial.faults.lines())
     if progress:
         print("\n".join(summary_lines(f"ifpc sim {name}", metrics, checks, outp)))
@@ -495,7 +564,7 @@ def _extra_metrics(log, sc, spec, T) -> dict:
         e = log[f"{spec.swing}_err"]
         extra[f"{spec.swing}_err_max"] = _nanmax(e)
         if t_end >= 3.5:
-            extra[f"{spec.swing}_err_max_after_3.5s"] = _nanmax(e[tt >= 3.5])
+            extra[f"{spec.swing}_err_max_after_3.5s"] = extra["swing_err_max_after_3.5s"] = _nanmax(e[tt >= 3.5])
     if "dtheta_ref_max" in log:
         extra["dtheta_ref_max"] = _nanmax(log["dtheta_ref_max"])
         if "ddtheta_ref_max" in log:
@@ -509,6 +578,15 @@ def _extra_metrics(log, sc, spec, T) -> dict:
                     if name in log:
                         extra[f"switch_{name}_near"] = _nanmax(log[name][near])
                         extra[f"switch_{name}_around"] = _nanmax(log[name][away])
+                near, around = extra.get("switch_dtheta_ref_max_near"), extra.get("switch_dtheta_ref_max_around")
+                if near is not None and around is not None:  # how far the switch exceeds twice the rates around it
+                    extra["switch_jump"] = near - 2.0 * around
+    # the mean vertical ground force against the weight: the CoM starts and ends at rest, so they agree
+    fz = log["fz"][np.isfinite(log["fz"])] if "fz" in log else np.zeros(0)
+    if fz.size:
+        extra["weight"] = sc.mass * sc.g0
+        extra["fz_mean"] = float(np.mean(fz))
+        extra["fz_mean_rel_error"] = abs(extra["fz_mean"] / extra["weight"] - 1.0)
     return extra
 
 
@@ -529,84 +607,39 @@ def _json_default(o):
 
 def _description(sc, spec, T, world, t_fall=None) -> str:
     ran = "" if t_fall is None else f", stopped by the fall at t = {t_fall:.3f} s"
+    if world.mode == "torque":
+        drive = (f"the joint torques of eq. 13 (the second foot's share of the ground wrench through its chain in "
+                 f"double support) to motors with the robot's effort limits, beside a {spec.servo.torque_bandwidth_hz:g} Hz "
+                 "joint PD on the references")
+    else:
+        drive = f"joint angle references to stiff position servos ({spec.servo.bandwidth_hz:g} Hz)"
     return (f"{sc.description}. Simulated {T:g} s of {sc.duration:g} s{ran}; MuJoCo {world.model.opt.timestep * 1000:g} ms "
-            f"physics, controller every {sc.dt * 1000:g} ms writing joint angle references to stiff position "
-            f"servos ({spec.servo.bandwidth_hz:g} Hz); friction mu = {world.options.mu:g}; measured wrench from "
-            f"the contact forces (red) and the ankle F/T sensor (blue).")
+            f"physics, controller every {sc.dt * 1000:g} ms writing {drive}; friction mu = {world.options.mu:g}; "
+            f"measured wrench from the contacts (red) and the ankle F/T sensor (blue).")
 
 
-def evaluate(name: str, m: dict, T: float) -> list[tuple[str, bool, str]]:
-    """The pass/fail checks of the issue for a run of ``T`` s."""
-    checks = []
-    checks.append(("did not fall", not m["fell"], f"fell = {m['fell']}"))
+def evaluate(spec: SimSpec, m: dict, T: float) -> list[tuple[str, bool, str]]:
+    """The pass/fail checks of a run of ``T`` s: no fall, the controller's status, then the scenario file's."""
+    checks = [("did not fall", not m["fell"], f"fell = {m['fell']}")]
     err_t = m.get("controller_error_t")
     checks.append(("controller status OK or DAMPED throughout", err_t is None,
                    "yes" if err_t is None else f"{m.get('controller_error')} from t = {err_t:.3f} s (references frozen)"))
-    tilt = m["foot_tilt_max_deg"]["value"] or 0.0
-    slip = m["foot_slip_max"]["value"] or 0.0
-    marg = (m.get("zmp_margin_min") or {}).get("value")
-    if name == "paper":
-        checks.append(("foot flat: tilt < 0.5 deg", tilt < 0.5, f"{tilt:.3f} deg"))
-        checks.append(("no slip: < 1 mm", slip < 1e-3, f"{slip * 1000:.3f} mm"))
-        checks.append(("ZMP inside the foot, margin >= 2 cm", marg is not None and marg >= 0.02,
-                       "-" if marg is None else f"{marg * 100:.2f} cm"))
-        if T > 6.0:
-            tc = m.get("hand_convergence_after_4s")
-            checks.append(("hands on their circle within 2 s of t = 4 s (error < 1 cm)",
-                           tc is not None and tc <= 2.0, "never" if tc is None else f"{tc:.2f} s"))
-    elif name == "talos-one-foot":
-        checks.append(("support foot tilt < 1 deg", tilt < 1.0, f"{tilt:.3f} deg"))
-        checks.append(("support foot does not slip: < 1 mm", slip < 1e-3, f"{slip * 1000:.3f} mm"))
-        checks.append(("ZMP inside the support polygon with a margin (>= 1 cm)", marg is not None and marg >= 0.01,
-                       "-" if marg is None else f"{marg * 100:.2f} cm"))
-        near, around = m.get("switch_dtheta_ref_max_near"), m.get("switch_dtheta_ref_max_around")
-        if near is not None and around is not None:
-            ok = near <= 2.0 * around + 0.05
-            checks.append(("no jump in joint references at the double -> single switch", ok,
-                           f"max |dtheta_ref| {near:.3f} rad/s within 50 ms vs {around:.3f} rad/s around"))
-        e = m.get("left_foot_err_max_after_3.5s")
-        if e is not None:
-            checks.append(("lifted foot within 1 cm of its reference (t >= 3.5 s)", e <= 0.01, f"{e * 100:.2f} cm"))
-    return checks
+    return checks + [c for c in (check.evaluate(m, T) for check in spec.checks) if c is not None]
 
 
-def notes(name: str, m: dict) -> list[str]:
-    """The report's notes; every figure through ``_f``: a run that fell early has None (or NaN) ones."""
+def notes(spec: SimSpec, m: dict) -> list[str]:
+    """The report's notes: the fall and the controller's error if any, the scenario file's (those whose
+    figures the run has: a run that fell early lacks some), the planner's choices and the contact's."""
+    from ifpc.registry import fill
     from ifpc.sim.report import _f
 
     out = []
     if m.get("fell"):
         out.append(f"The robot fell at t = {_f(m.get('t_fall'), '{:.3f}')} s (CoM below 60 % of its initial height "
                    "or base tilt over 45 deg); the run stopped there and every figure covers 0 to the fall.")
-    pr = (m.get("zmp_peak_ref") or {}).get("value")
-    pk = (m.get("zmp_peak") or {}).get("value")
-    if name == "paper" and pr is not None:
-        out.append(
-            f"Peak desired |ZMP - RF| {_f(pr * 100, '{:.2f}')} cm, measured {_f(None if pk is None else pk * 100, '{:.2f}')} cm, "
-            "against the paper's 3.5 cm (Fig. 10). "
-            "With L_G = 0 the desired ZMP is x_zmp = x_G - z_G ddx_G / (g + ddz_G). For eq. 21's CoM motion "
-            "(x_G - x_G(0) = 0.025 sin(pi t), z amplitude 5 cm, T = 2 s) at z_G ~ 0.71-0.81 m this swings "
-            "0.025 (1 + z_G pi^2 / 9.81) ~ 4.3-4.5 cm about the initial CoM (a few mm from RF), up to ~4.7 cm "
-            "with the ddz_G term: this reference cannot give the paper's 3.5 cm. The paper's robot presumably moved "
-            "its CoM with less than eq. 21's amplitude (or lower); the paper does not say.")
-        tr = m.get("tracking", {})
-        if all(k in tr and "0-12 s" in tr[k] and "12-18 s" in tr[k] for k in ("fx", "fz", "ty")):
-            rms = {k: " / ".join(_f(tr[k][w]["rms"], "{:.2f}") for w in ("0-12 s", "12-18 s")) for k in ("fx", "fz", "ty")}
-            out.append(
-                f"Ground wrench, RMS(measured - desired) over 0-12 s / 12-18 s: fx {rms['fx']} N, "
-                f"fz {rms['fz']} N, ty {rms['ty']} N m. "
-                "The paper's Figs. 7-9 (real HRP-2, ankle force sensor) show the measured signals following the "
-                "desired ones with sensor noise and visible deviations, which the paper attributes to the compliance "
-                "of the foot-ground contact and finds larger after t = 12 s, when the robot 'bounces a little forward "
-                "and backwards'; it gives no numbers. Here the sensors are noiseless and MuJoCo's contact is stiff, so "
-                "the errors are a few tenths of a newton, and they do not grow after 12 s: the rigid-contact "
-                "assumption of eq. 15 holds much better in simulation than on the real foot.")
-        out.append("The hands' convergence time is measured from t = 4 s with a 1 cm threshold. The motion "
-                   "generator ramps the circle in over [4, 5.5] s from the hands' current pose, so there is no "
-                   "initial error to converge from (the paper's Fig. 5 transient came from switching the PD on "
-                   "with an offset).")
-    if name == "talos-one-foot":
-        out.append("The desired ZMP is that of the total ground wrench (both feet in double support, 0-2 s).")
+    out += [text for text in (fill(n, m) for n in spec.notes) if text is not None]
+    if m.get("planner_choices"):
+        out.append("Motion chosen for this robot: " + "; ".join(m["planner_choices"]) + ".")
     if m.get("controller_error_t") is not None:
         out.append(f"The controller returned {m['controller_error']} from t = {_f(m['controller_error_t'], '{:.3f}')} s "
                    "(measured theta outside the joint limits): from then on it keeps its last references, which "

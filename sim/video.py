@@ -8,6 +8,11 @@ llvmpipe, the Debian packages libegl1, libegl-mesa0 and libgl1-mesa-dri;
 anything is simulated: :func:`check_video` raises :class:`VideoUnavailable` with
 one line saying what is missing.
 
+The robot is drawn with its model's geoms (an MJCF's own; a URDF's visual meshes when the world was
+built with ``WorldOptions(visual_meshes=True)``, what a video asks for) and, for the links left without
+any geom, capsules between their joints (:func:`ifpc.sim.world.build_world`), semi-transparent under a
+brightened headlight.  The camera follows the CoM from a distance that frames a robot twice the CoM's initial height.
+
 Every frame shows, on top of the robot (:data:`LEGEND`):
 
 * the whole-body CoM (yellow sphere) and its vertical projection on the floor (thin yellow line);
@@ -36,6 +41,9 @@ _ZMP_RGBA = np.array([0.9, 0.1, 0.1, 1.0], np.float32)
 _ZMP_REF_RGBA = np.array([0.1, 0.75, 0.2, 0.9], np.float32)
 _FORCE_RGBA = np.array([0.9, 0.1, 0.1, 0.9], np.float32)
 _FORCE_LENGTH = 0.5  # m of arrow for a force equal to the robot's weight
+_HEADLIGHT_AMBIENT = 0.35  # MuJoCo's default 0.1 leaves dark meshes (Talos's legs) nearly black
+_HEADLIGHT_DIFFUSE = 0.55
+_FRAME_MARGIN = 1.25  # visible half-height over the CoM's height (a robot spans about twice its CoM height)
 
 
 class VideoUnavailable(RuntimeError):
@@ -108,6 +116,19 @@ def draw_overlay(scene: mujoco.MjvScene, com, zmp=None, force=None, zmp_ref=None
             _connector(scene, mujoco.mjtGeom.mjGEOM_ARROW, 0.02, p, tip, _FORCE_RGBA)
 
 
+def _framing_distance(model: mujoco.MjModel, com_height: float) -> float:
+    """Camera distance at which the view's half-height is ``_FRAME_MARGIN`` times the CoM's height."""
+    return _FRAME_MARGIN * com_height / np.tan(np.radians(model.vis.global_.fovy) / 2)
+
+
+def _brighten_headlight(scene: mujoco.MjvScene) -> None:
+    """Raise the ambient and diffuse light of the scene's headlight."""
+    for light in scene.lights[:scene.nlight]:
+        if light.headlight:
+            light.ambient[:] = _HEADLIGHT_AMBIENT
+            light.diffuse[:] = _HEADLIGHT_DIFFUSE
+
+
 class VideoRecorder:
     """Captures frames at ``fps`` from a side camera following the robot and writes an MP4."""
 
@@ -124,7 +145,7 @@ class VideoRecorder:
         self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.cam.azimuth = 90.0 if world.planar else 135.0  # side view of the sagittal plane
         self.cam.elevation = -10.0
-        self.cam.distance = 2.6 if world.planar else 3.0
+        self.cam.distance = _framing_distance(world.model, float(world.data.subtree_com[world.root_body][2]))
         self.opt = mujoco.MjvOption()
         self.opt.flags[mujoco.mjtVisFlag.mjVIS_TRANSPARENT] = 1  # see the CoM and the force through the robot
         self.weight = float(world.mass) * G0
@@ -136,10 +157,16 @@ class VideoRecorder:
         overlay shows its CoM, ZMP and contact force, and ``zmp_ref`` (x, y relative to RF) the desired ZMP."""
         if t + 1e-9 < self.next_t:
             return
+        self.writer.send(np.ascontiguousarray(self.frame(sample, zmp_ref)))
+        self.frames += 1
+        self.next_t += 1.0 / self.fps
+
+    def frame(self, sample=None, zmp_ref=None) -> np.ndarray:
+        """The current state rendered (height x width x 3 RGB), with the overlay of ``sample`` (see maybe_capture)."""
         d = self.world.data
-        com = d.subtree_com[self.world.root_body]
-        self.cam.lookat[:] = (com[0], com[1], 0.75 * com[2])
+        self.cam.lookat[:] = d.subtree_com[self.world.root_body]
         self.renderer.update_scene(d, self.cam, scene_option=self.opt)
+        _brighten_headlight(self.renderer.scene)
         if sample is not None:
             rf = np.asarray(sample.rf, float)
             zmp = None if not np.all(np.isfinite(sample.zmp)) else rf + np.array([sample.zmp[0], sample.zmp[1], 0.0])
@@ -147,10 +174,7 @@ class VideoRecorder:
             if zmp_ref is not None and np.all(np.isfinite(zmp_ref)):
                 zr = rf + np.array([zmp_ref[0], zmp_ref[1], 0.0])
             draw_overlay(self.renderer.scene, sample.state.com, zmp, sample.wrench[:3], zr, self.weight)
-        frame = self.renderer.render()
-        self.writer.send(np.ascontiguousarray(frame))
-        self.frames += 1
-        self.next_t += 1.0 / self.fps
+        return self.renderer.render()
 
     def close(self) -> None:
         try:

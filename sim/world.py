@@ -15,6 +15,17 @@
   servo bandwidth and damping ratio and the joint's inertia with the support foot
   held (``kp = (D11_ii + armature) w^2``, ``kv = 2 zeta (D11_ii + armature) w``),
   and the reflected rotor inertia as joint armature;
+* torque mode (``WorldOptions.mode = "torque"``): per theta joint a motor actuator
+  ``motor_<joint>`` (ctrl = the feed-forward torque, N m or N) and a low-gain joint PD (the
+  position actuator ``servo_<joint>``, same inertia rule at ``ServoParams.torque_bandwidth_hz``,
+  3 Hz: kp ~ 355 (D11_ii + armature) N m/rad).  The IFPC feedback acts in task space (eq. 20:
+  the extremities, the momentum); it leaves the null-space drift of the redundant joints and
+  the model errors (armature, joint friction, mass errors) to this joint-level loop, which is
+  kept well below the angle-mode servos so the joints follow the commanded torques.  Locked
+  joints keep their angle-mode position servos;
+* effort limits: MuJoCo clamps the total actuator force on each joint (motor + PD) to the
+  joint's ``actfrcrange`` (from URDF ``<limit effort>`` or MJCF ``actuatorfrcrange``), in C;
+  a joint without one is unlimited (``World.effort`` is then -inf, +inf);
 * sites: ``ifpc_S_<foot>`` at each foot's sole frame (the first is S, the support
   frame with the config's offset) and ``ifpc_ft_<foot>`` at the foot's ankle
   (origin of the first jointed body above the sole), carrying a MuJoCo
@@ -56,6 +67,9 @@ class ServoParams:
     of joint i are ``kp = I_i w^2`` and ``kv = 2 zeta I_i w`` with
     ``w = 2 pi bandwidth_hz`` and ``I_i = max(D11_ii, min_inertia) + armature_i``
     (D11: joint-space inertia with the support foot held, at the initial posture).
+    Torque mode's joint PD follows the same rule at ``torque_bandwidth_hz`` (3 Hz: kp 2.25 % of
+    the 20 Hz servos'), enough to hold the null-space drift and the model errors the task-space
+    feedback leaves (at 1 Hz Talos falls within 5 s of talos-one-foot) while the motors carry the load.
     """
 
     bandwidth_hz: float = 20.0
@@ -67,6 +81,16 @@ class ServoParams:
     stability: float = 0.5
     #: keep the model file's joint damping and friction loss (URDF <dynamics>)
     keep_joint_dynamics: bool = True
+    #: torque mode: bandwidth and damping ratio of the low-gain joint PD beside the motors
+    torque_bandwidth_hz: float = 3.0
+    torque_damping_ratio: float = 1.0
+
+    #: armature from the robot's mass and size instead of `armature`, when > 0: a_i = armature_rule m_i length^2,
+    #: m_i the mass joint i moves (its subtree seen from the base), length the robot's leg length (m). With 0.05
+    #: this gives Talos 0.2-0.6 kg m^2 on the legs and 0.2 on the upper arm, its tuned values, and 0.05 or less on
+    #: the wrists: the reflected rotor inertia of a geared joint grows with the load its motor is sized for.
+    armature_rule: float = 0.0
+    length: float = 1.0
 
     def armature_of(self, joint: str) -> float:
         for pattern, value in self.armature:
@@ -98,12 +122,16 @@ class WorldOptions:
     impratio: float = 1.0
     noslip_iterations: int = 10
     servo: ServoParams = field(default_factory=ServoParams)
-    #: add visual-only capsules between joints when the model has (almost) no visual geoms (URDF without meshes)
+    #: add visual-only capsules from every body without geoms to its children (links without a loadable visual)
     visual_skeleton: bool = True
+    #: load the URDF's visual meshes (for a video; takes time): non-colliding, massless, geom group 1
+    visual_meshes: bool = False
     #: model faults of the simulated robot (:func:`ifpc.sim.faults.perturb_model`): link masses and inertias
     #: x (1 + mass_error), the base link's CoM moved by com_error m along its x axis; the servo gains stay
     mass_error: float = 0.0
     com_error: float = 0.0
+    #: "angle": position servos track the references; "torque": motors take Command.tau beside a low-gain PD
+    mode: str = "angle"
 
 
 @dataclass
@@ -148,6 +176,11 @@ class World:
     root_qadr: int
     root_dadr: int
     mass: float
+    mode: str = "angle"
+    #: torque mode: the motor actuator of each theta joint (generated joint order; empty in angle mode)
+    motor_act: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    #: (nj, 2) lower and upper limit of each theta joint's total actuator force (-inf, +inf: unlimited)
+    effort: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def support(self) -> Foot:
@@ -246,6 +279,18 @@ def _mirrored(sole: Sole) -> Sole:
     return Sole(sole.x_front, sole.x_back, -sole.y_right, -sole.y_left)
 
 
+def _add_skeleton(spec: mujoco.MjSpec) -> None:
+    """Add a visual-only capsule from every robot body without geoms to each of its children."""
+    bare = {b.name for b in spec.bodies if b.name != "world" and b.first_geom() is None}
+    for b in spec.bodies:
+        parent = b.parent
+        p = np.asarray(b.pos, dtype=float)
+        if parent is None or b.name == "world" or parent.name not in bare or np.linalg.norm(p) < 1e-3:
+            continue
+        parent.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, *p], size=[0.025, 0, 0],
+                        contype=0, conaffinity=0, mass=0.0, group=1, rgba=[0.55, 0.55, 0.6, 1])
+
+
 def build_world(config, joint_names, *, options: WorldOptions | None = None,
                 posture=None) -> World:
     """Build the simulation model of a robot config.
@@ -258,10 +303,12 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     from ifpc.sim.mjcheck import build_model as build_inertia_model, mujoco_terms
 
     options = options or WorldOptions()
+    if options.mode not in ("angle", "torque"):
+        raise ValueError(f"WorldOptions.mode must be 'angle' or 'torque', got {options.mode!r}")
     if config.sole is None:
         raise FrameError(f"{config.path}: no [sole] table: the simulator needs the sole rectangle")
     planar = bool(config.planar)
-    spec = load_spec(config.model_path, root="planar" if planar else "free")
+    spec = load_spec(config.model_path, root="planar" if planar else "free", visuals=options.visual_meshes)
     joint_names = list(joint_names)
     feet_frames = list(options.feet) or [config.support_frame]
     if feet_frames[0] != config.support_frame:
@@ -276,21 +323,11 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     spec.option.gravity = [0.0, 0.0, -G0]
 
     # only soles collide
-    n_visual = 0
     for g in spec.geoms:
         g.contype = 0
         g.conaffinity = 0
-        n_visual += 1
-    if options.visual_skeleton and n_visual < len(spec.bodies) // 3:
-        for b in spec.bodies:
-            parent = b.parent
-            if parent is None or parent.name == "world" or b.name == "world":
-                continue
-            p = np.asarray(b.pos, dtype=float)
-            if np.linalg.norm(p) < 1e-3:
-                continue
-            parent.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, *p], size=[0.025, 0, 0],
-                            contype=0, conaffinity=0, mass=0.0, group=1, rgba=[0.55, 0.55, 0.6, 1])
+    if options.visual_skeleton:
+        _add_skeleton(spec)
     spec.compiler.discardvisual = False  # keep the visual-only geoms (URDF loading sets it)
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
@@ -307,9 +344,10 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     foot_specs = []
     for k, frame in enumerate(feet_frames):
         body, pos, R = _resolve_frame(spec, frame)
-        if k == 0:
-            pos = pos + R @ np.asarray(config.support_offset, dtype=float)
-        sole = config.sole if k == 0 else _mirrored(config.sole)
+        # the sole frame: the support frame with support_offset, another foot's frame with its extremity's offset
+        offset = config.support_offset if k == 0 else next((e.offset for e in config.extremities if e.frame == frame), (0, 0, 0))
+        pos = pos + R @ np.asarray(offset, dtype=float)
+        sole = config.sole if k == 0 else (config.second_sole or _mirrored(config.sole))
         short = "support" if k == 0 else f"foot{k}"
         quat = matrix_to_quat(R)
         site = body.add_site(name=f"ifpc_S_{short}", pos=list(pos), quat=list(quat), size=[0.01, 0.01, 0.01])
@@ -347,6 +385,11 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
             j.damping = 0.0
             j.frictionloss = 0.0
     arm = {n: servo.armature_of(n) for n in list(joint_names) + list(locked)}
+    if servo.armature_rule > 0:  # a_i = rule * (mass the joint moves, its subtree from the base) * length^2
+        plain = spec.compile()
+        for n in arm:
+            body = plain.jnt_bodyid[mujoco.mj_name2id(plain, mujoco.mjtObj.mjOBJ_JOINT, n)]
+            arm[n] = servo.armature_rule * float(plain.body_subtreemass[body]) * servo.length ** 2
     for n, a in arm.items():
         joints[n].armature = a
 
@@ -358,14 +401,19 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
                          support_frame=config.support_frame, support_offset=np.asarray(config.support_offset),
                          theta=theta0, model=inertia_model)
     d11 = np.diag(terms["mass_matrix"])
-    w = 2 * math.pi * servo.bandwidth_hz
+    torque = options.mode == "torque"
     inert = {n: max(float(d11[i]), servo.min_inertia) + arm[n] for i, n in enumerate(joint_names)}
     for n in locked:
         inert[n] = servo.min_inertia + arm[n]
     for n in list(joint_names) + list(locked):
+        low = torque and n not in locked
+        w = 2 * math.pi * (servo.torque_bandwidth_hz if low else servo.bandwidth_hz)
+        zeta = servo.torque_damping_ratio if low else servo.damping_ratio
         I = inert[n]
         act = spec.add_actuator(name=f"servo_{n}", target=n, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=I * w * w, kv=2 * servo.damping_ratio * I * w)
+        act.set_to_position(kp=I * w * w, kv=2 * zeta * I * w)
+    for n in joint_names if torque else ():
+        spec.add_actuator(name=f"motor_{n}", target=n, trntype=mujoco.mjtTrn.mjTRN_JOINT).set_to_motor()
 
     model = spec.compile()
     data = mujoco.MjData(model)
@@ -392,6 +440,10 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     locked_values = np.array([float(v) for v in locked.values()])
     kp = np.array([model.actuator_gainprm[a, 0] for a in theta_act])
     kv = np.array([-model.actuator_biasprm[a, 2] for a in theta_act])
+    motor_act = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{n}")
+                          for n in joint_names if torque], dtype=int)
+    effort = np.array([model.jnt_actfrcrange[j] if model.jnt_actfrclimited[j] else (-np.inf, np.inf)
+                       for j in theta_ids], dtype=float).reshape(-1, 2)
 
     feet = []
     for short, frame, bname, sname, gname, ftname, ftbname, sole in foot_specs:
@@ -416,7 +468,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
         armature=np.array([arm[n] for n in joint_names]), feet=feet, base_body=base, root_body=root_body,
         floor_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ifpc_floor"),
         root_qadr=int(model.jnt_qposadr[root_jnt]), root_dadr=int(model.jnt_dofadr[root_jnt]),
-        mass=float(mujoco.mj_getTotalmass(model)))
+        mass=float(mujoco.mj_getTotalmass(model)), mode=options.mode, motor_act=motor_act, effort=effort)
     world.place(theta0)
     # cap kp where the joint's own (floating-base) inertia is too small for the timestep
     M = np.zeros((model.nv, model.nv))

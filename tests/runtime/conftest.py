@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import pytest
 
+from ifpc import registry
+
 
 @pytest.fixture(scope="session")
 def scenarios(compiled):
-    """Every bundled scenario (ifpc.runtime.planning.SCENARIOS) by name, built once per session."""
-    from ifpc.runtime.planning import SCENARIOS, scenario
+    """Every bundled scenario (ifpc.registry.robots()) by name, built once per session."""
+    from ifpc.runtime.planning import scenario
 
-    return {n: scenario(n, compiled(SCENARIOS[n][1])) for n in sorted(SCENARIOS)}
+    return {n: scenario(n, compiled(registry.robots()[n])) for n in sorted(registry.robots())}

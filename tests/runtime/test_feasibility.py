@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ifpc import registry
 from ifpc.cli import main
 from ifpc.conventions import PLANAR_ROWS, Sole, convex_hull, polygon_margin
 from ifpc.runtime.curves import Constant, Ellipse
 from ifpc.runtime.feasibility import check_motion, check_reach, check_wrenches, support_polygon
-from ifpc.runtime.planning import SCENARIOS, scenario
+from ifpc.runtime.planning import scenario
 from ifpc.runtime.references import Scenario
 
 G = 9.81
@@ -112,7 +113,7 @@ def test_bad_mu():
 
 
 # ----------------------------------------------------------------------------- bundled scenarios
-@pytest.mark.parametrize("name", sorted(SCENARIOS))
+@pytest.mark.parametrize("name", sorted(registry.robots()))
 def test_bundled_scenarios_are_feasible(scenarios, name):
     rep = check_motion(scenarios[name], mu=1.0)
     assert rep.feasible, rep.worst()
@@ -148,7 +149,7 @@ def test_cli_csv(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, msg", [
-    (["check-motion", "walk"], "unknown scenario 'walk' (valid: paper, talos-one-foot)"),
+    (["check-motion", "walk"], "unknown scenario 'walk' (valid: one-foot, paper, talos-one-foot)"),
     (["check-motion", "paper", "--mu", "-1"], "--mu must be a positive number"),
     (["check-motion", "paper", "--folder", "/nonexistent"], "no MANIFEST.json"),
 ])

@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ifpc.runtime.planning import SCENARIOS, UnknownScenario, scenario
+from ifpc import registry
+from ifpc.runtime.planning import UnknownScenario, scenario
 
 G = 9.81
-NAMES = sorted(SCENARIOS)
+NAMES = sorted(registry.robots())
 # times where a blend starts or ends (a kink in some derivative of a naive design)
 BLENDS = {"paper": (2.0, 4.0, 5.5, 10.0, 12.0), "talos-one-foot": (2.0, 3.0, 4.0, 5.0, 5.5, 10.0, 12.0)}
 
@@ -27,7 +28,7 @@ def _pos_vel_acc(sc, t):
 @pytest.mark.parametrize("name", NAMES)
 def test_starts_at_rest(scenarios, compiled, name):
     sc = scenarios[name]
-    model = compiled(SCENARIOS[name][1])
+    model = compiled(registry.robots()[name])
     ref = sc.sample(0.0)
     np.testing.assert_allclose(ref.com, model.com(sc.theta0), atol=1e-12)   # position offset 0
     for v in (ref.com_vel, ref.com_acc, ref.L_G, ref.dL_G):
@@ -210,7 +211,7 @@ def test_talos_one_foot_plan(scenarios, compiled):
 
 # ----------------------------------------------------------------------------- API
 def test_unknown_scenario_lists_the_valid_ones():
-    with pytest.raises(UnknownScenario, match=r"unknown scenario 'walk' \(valid: paper, talos-one-foot\)"):
+    with pytest.raises(UnknownScenario, match=r"unknown scenario 'walk' \(valid: one-foot, paper, talos-one-foot\)"):
         scenario("walk")
 
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ifpc.runtime.planning import SCENARIOS
+from ifpc import registry
 from ifpc.runtime.references import ExtremityRef, controller_reference, extremity_in_base
 
 G = 9.81
-NAMES = sorted(SCENARIOS)
+NAMES = sorted(registry.robots())
 
 
 # ----------------------------------------------------------------------------- eq. 3-6
@@ -156,7 +156,7 @@ def test_swing_foot_in_base_agrees_with_the_model(compiled, scenarios):
 def test_controller_reference_layout(scenarios, compiled, name):
     pytest.importorskip("ifpc.runtime.controller")
     sc = scenarios[name]
-    m = compiled(SCENARIOS[name][1])
+    m = compiled(registry.robots()[name])
     zero = np.zeros(m.nj)
     ref = controller_reference(sc.sample(0.0), m, sc.theta0, zero)
     mr = sc.sample(0.0)
@@ -210,7 +210,7 @@ def test_controller_ticks_on_the_reference(scenarios, compiled, name):
     desired ground wrench is Q_RF_ref, the CoM follows within a millimetre."""
     ctl_mod = pytest.importorskip("ifpc.runtime.controller")
     sc = scenarios[name]
-    m = compiled(SCENARIOS[name][1])
+    m = compiled(registry.robots()[name])
     ctl = ctl_mod.Controller(m.folder, sc.dt)
     ctl.reset(sc.theta0)
     th, dth = sc.theta0.copy(), np.zeros(m.nj)

@@ -26,7 +26,7 @@ def _cli(capsys, *argv):
 
 def test_unknown_scenario(tmp_path, capsys):
     rc, out, err = _cli(capsys, "walk", "--out", tmp_path / "o")
-    assert rc == 2 and err.strip() == "ifpc: unknown scenario 'walk' (valid: paper, talos-one-foot)"
+    assert rc == 2 and err.strip() == "ifpc: unknown scenario 'walk' (valid: one-foot, paper, talos-one-foot)"
     assert not (tmp_path / "o").exists()
 
 
