@@ -93,7 +93,8 @@ def resolve_model_path(spec: str, base_dir: Path, where: str) -> Path:
         if not path.is_absolute():
             path = base_dir / path
     if not path.is_file():
-        raise ConfigError(f"{where}: key 'model': file not found: {path}")
+        shown = str(path) if str(path).isprintable() else repr(str(path))  # one line, whatever the value holds
+        raise ConfigError(f"{where}: key 'model': file not found: {shown}")
     if path.suffix.lower() not in (".urdf", ".xml", ".mjcf"):
         raise ConfigError(f"{where}: key 'model': expected a .urdf or MJCF .xml file, got '{path.name}'")
     return path.resolve()

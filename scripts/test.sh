@@ -6,6 +6,8 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 .venv/bin/ifpc derive robots/hrp2_sagittal/robot.toml --check
 .venv/bin/ifpc derive robots/talos/robot.toml --check
+.venv/bin/ifpc derive robots/simple_humanoid/robot.toml --check
+.venv/bin/ifpc derive robots/alexander/robot.toml --check
 # -P: the checkout's ifpc/ folder must not shadow the installed package (python -m would put the
 # current folder first on sys.path).
 exec .venv/bin/python -P -m pytest "$@"

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from ifpc.sim.convert import FREE_JOINT, ONE_DOF_JOINTS, matrix_to_quat
-from ifpc.sim.mjmodel import frame_pose, load_spec
+from ifpc.sim.mjmodel import compile_spec, frame_pose, load_spec
 
 __all__ = ["mujoco_terms", "mujoco_momentum", "build_model"]
 
@@ -26,7 +26,7 @@ def build_model(model_path: str | os.PathLike) -> mujoco.MjModel:
     cannot leak into ``qM``: armature, damping, friction loss, stiffness and
     gravity compensation are zeroed.
     """
-    model = load_spec(model_path, root="free").compile()
+    model = compile_spec(load_spec(model_path, root="free"), model_path)
     model.dof_armature[:] = 0.0
     model.dof_damping[:] = 0.0
     model.dof_frictionloss[:] = 0.0

@@ -34,6 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ifpc.derive.config import ConfigError
 from ifpc.sim.convert import FREE_JOINT
 
 __all__ = ["load_spec", "frame_pose", "clean_urdf", "ROOT_KINDS", "PLANAR_ROOT_JOINTS"]
@@ -277,3 +278,22 @@ def frame_pose(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> tuple[n
     if sid >= 0:
         return data.site_xmat[sid].reshape(3, 3).copy(), data.site_xpos[sid].copy()
     raise ValueError(f"no body or site named {name!r} in the MuJoCo model")
+
+
+class ModelRejected(ConfigError):
+    """MuJoCo's compiler refused a model file that Pinocchio accepted: one line naming the element and the complaint."""
+
+
+def mujoco_complaint(model_path: Path, exc: Exception) -> str:
+    """MuJoCo's compiler error on a model file as one line: the complaint and the element it names."""
+    lines = [" ".join(line.split()) for line in str(exc).splitlines() if line.strip()]
+    lines = [line[len("XML Error: "):] if line.startswith("XML Error: ") else line for line in lines]
+    return f"{model_path}: MuJoCo rejects the model: {'; '.join(lines) or type(exc).__name__}"
+
+
+def compile_spec(spec: mujoco.MjSpec, model_path) -> mujoco.MjModel:
+    """spec.compile(), a compiler error raised as ModelRejected (one line)."""
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise ModelRejected(mujoco_complaint(Path(model_path), exc)) from None

@@ -49,7 +49,7 @@ import numpy as np
 from ifpc.conventions import G0, Sole
 from ifpc.sim.convert import FREE_JOINT, ONE_DOF_JOINTS, matrix_to_quat, quat_to_matrix
 from ifpc.sim.faults import perturb_model
-from ifpc.sim.mjmodel import load_spec
+from ifpc.sim.mjmodel import compile_spec, load_spec
 
 __all__ = ["ServoParams", "WorldOptions", "Foot", "World", "build_world", "FrameError"]
 
@@ -386,7 +386,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
             j.frictionloss = 0.0
     arm = {n: servo.armature_of(n) for n in list(joint_names) + list(locked)}
     if servo.armature_rule > 0:  # a_i = rule * (mass the joint moves, its subtree from the base) * length^2
-        plain = spec.compile()
+        plain = compile_spec(spec, config.model_path)
         for n in arm:
             body = plain.jnt_bodyid[mujoco.mj_name2id(plain, mujoco.mjtObj.mjOBJ_JOINT, n)]
             arm[n] = servo.armature_rule * float(plain.body_subtreemass[body]) * servo.length ** 2
@@ -415,7 +415,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     for n in joint_names if torque else ():
         spec.add_actuator(name=f"motor_{n}", target=n, trntype=mujoco.mjtTrn.mjTRN_JOINT).set_to_motor()
 
-    model = spec.compile()
+    model = compile_spec(spec, config.model_path)
     data = mujoco.MjData(model)
     base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, config.base_frame)
     if base < 0:

@@ -25,6 +25,7 @@ from ifpc.derive.config import ConfigError, RobotConfig, load_config
 from ifpc.manifest import Manifest, ManifestError
 from ifpc.runtime import load
 from ifpc.sim.mjcheck import build_model, mujoco_momentum, mujoco_terms
+from ifpc.sim.mjmodel import ModelRejected
 
 from .reference import PinocchioReference
 
@@ -219,13 +220,6 @@ def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float 
     return rep
 
 
-def mujoco_complaint(model_path: Path, exc: Exception) -> str:
-    """MuJoCo's compiler error on a model file as one line: the complaint and the element it names."""
-    lines = [" ".join(line.split()) for line in str(exc).splitlines() if line.strip()]
-    lines = [line[len("XML Error: "):] if line.startswith("XML Error: ") else line for line in lines]
-    return f"{model_path}: MuJoCo rejects the model: {'; '.join(lines) or type(exc).__name__}"
-
-
 def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-10, mujoco: bool = True,
                   mujoco_states: int = 20, out=None) -> int:
     """Run both checks on a folder and print their tables; 0 if every term is within tolerance.
@@ -247,8 +241,8 @@ def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-1
     if mujoco:
         try:
             reports.append(check_mujoco(model, config, min(states, mujoco_states), seed, budget=budget))
-        except ValueError as exc:   # MuJoCo's compiler refused the model file
-            rejected = mujoco_complaint(config.model_path, exc)
+        except ModelRejected as exc:   # MuJoCo's compiler refused the model file
+            rejected = str(exc)
         else:
             print(reports[-1].table(), file=out)
     if rejected is not None:
@@ -256,4 +250,4 @@ def verify_folder(folder, *, states: int = 200, seed: int = 0, tol: float = 1e-1
     ok = all(r.ok for r in reports) and rejected is None
     what = f"float build, {states} random states" if budget else f"{states} random states"
     print(f"{model.name}: {'PASS' if ok else 'FAIL'} ({what}, seed {seed})", file=out)
-    return 0 if ok else 1
+    return 2 if rejected is not None else 0 if ok else 1

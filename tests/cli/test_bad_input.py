@@ -228,6 +228,32 @@ def test_verify_reports_pinocchio_then_mujoco_complaint(tmp_path, capfd):
     assert len(lines) == 1 and "MuJoCo rejects the model" in lines[0] and "inertia" in lines[0], err
 
 
+# A URDF that Pinocchio accepts and MuJoCo's compiler refuses: tests/data/triangle_inertia.urdf, the
+# HRP-2 sagittal model whose link 'torso' breaks the triangle inequality (iyy + izz < ixx).
+TRIANGLE = REPO / "tests" / "data" / "triangle_inertia.toml"
+
+
+@pytest.fixture(scope="module")
+def triangle_folder(tmp_path_factory):
+    """`ifpc derive` of the triangle-inertia URDF: Pinocchio accepts it, so derive succeeds."""
+    out = tmp_path_factory.mktemp("triangle") / "gen"
+    assert main(["derive", str(TRIANGLE), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("command", [
+    ["verify", "{folder}", "--states", "3"],
+    ["sim", "paper", "--folder", "{folder}", "--out", "{out}", "--duration", "0.1", "--quiet"],
+])
+def test_mujoco_rejects_a_urdf_link(tmp_path, capfd, triangle_folder, command):
+    capfd.readouterr()
+    argv = [a.format(folder=triangle_folder, out=tmp_path / "out") for a in command]
+    err = _one_line_exit_2(capfd, argv)
+    assert f"{TRIANGLE.parent / 'triangle_inertia.urdf'}: MuJoCo rejects the model" in err, err
+    assert "inertia must satisfy A + B >= C" in err and "'torso'" in err, err
+    assert not (tmp_path / "out").exists()
+
+
 # -- command lines ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("argv, needle", [
     (["sim", "paper", "--duration", "nan"], "--duration must be a finite number, got nan"),

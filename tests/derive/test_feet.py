@@ -63,7 +63,7 @@ def test_mirrored_sole():
 
 
 def test_second_foot_must_be_an_extremity(tmp_path, capfd):
-    text = bundled.config_path("talos").read_text().replace("planar = false\n", 'planar = false\nsecond_foot = "left_knee"\n')
+    text = bundled.config_path("talos").read_text().replace('second_foot = "left_foot"', 'second_foot = "left_knee"')
     code = main(["derive", str(_config(tmp_path, text)), "--out", str(tmp_path / "out")])
     err = capfd.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
@@ -87,7 +87,7 @@ def test_offsets_and_geometric_soles_verify(tmp_path):
     text = bundled.config_path("talos").read_text()
     head, _, rest = text.partition("[sole]")
     rest = rest[rest.index("[posture]"):]
-    text = (head + 'second_foot = "left_foot"\n' + rest).replace(
+    text = (head + rest).replace(  # the bundled config names its second_foot
         'frame = "gripper_right_base_link"', 'frame = "gripper_right_base_link"\noffset = [0.01, -0.02, 0.15]')
     text = text.replace('frame = "left_sole_link"', 'frame = "left_sole_link"\noffset = [0.0, 0.0, 0.0]')
     cfg_path = _config(tmp_path, text)

@@ -37,7 +37,7 @@ def test_neutral():
 
 @pytest.mark.reference
 def test_talos_stands_on_both_feet(tmp_path, capsys):
-    cfg = _without_posture(tmp_path, "talos", 'second_foot = "left_foot"\n')
+    cfg = _without_posture(tmp_path, "talos")  # the bundled config names its second_foot
     assert main(["derive", str(cfg), "--out", str(tmp_path / "gen")]) == 0
     printed = capsys.readouterr().out
     assert "solved the standing posture" in printed and "\n[posture]\n" in printed and "\nleg_right_4_joint = " in printed

@@ -1,0 +1,105 @@
+"""`ifpc sim one-foot --robot CONFIG` on any humanoid (shortened here: double support, the CoM over the
+support sole, the second foot up; CI runs the full 18 s), on a bundled robot and on a config this test
+writes, in angle and torque mode; its one-line refusals. The paper's and Talos' scenarios in torque mode."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ifpc.cli import main
+from ifpc.derive.config import erd_share_dir
+
+pytestmark = pytest.mark.sim
+
+#: a humanoid config no scenario tunes: the required keys and second_foot only (no [sole]: from the foot's
+#: collision geometry; no [posture]: solved)
+MINIMAL = """\
+name = "talos_min"
+model = "{model}"
+support_frame = "right_sole_link"
+base_frame = "base_link"
+planar = false
+locked = {{ gripper_left_joint = 0.0, gripper_right_joint = 0.0 }}
+second_foot = "left_foot"
+
+[[extremity]]
+name = "left_foot"
+frame = "left_sole_link"
+
+[[extremity]]
+name = "right_hand"
+frame = "gripper_right_base_link"
+
+[[extremity]]
+name = "left_hand"
+frame = "gripper_left_base_link"
+"""
+
+
+@pytest.fixture(scope="module")
+def minimal_config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("robot") / "robot.toml"
+    path.write_text(MINIMAL.format(model=erd_share_dir() / "talos_data/robots/talos_reduced.urdf"))
+    return path
+
+
+def _run(tmp_path, capsys, *argv):
+    rc = main(["sim", *map(str, argv), "--out", str(tmp_path / "o"), "--quiet"])
+    out, err = capsys.readouterr()
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text()) if (tmp_path / "o" / "metrics.json").is_file() else None
+    return rc, err, m
+
+
+def _passed(m) -> dict[str, bool]:
+    return {c["name"]: c["pass"] for c in m["checks"]}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["angle", "torque"])
+def test_one_foot_on_a_config_the_test_writes(tmp_path, capsys, minimal_config, mode):
+    rc, err, m = _run(tmp_path, capsys, "one-foot", "--robot", minimal_config, "--duration", "3.5", "--mode", mode)
+    assert rc == 0, (err, m and m["checks"])
+    assert not m["fell"] and m["mode"] == mode
+    assert m["foot_tilt_max_deg"]["value"] < 1.0
+    assert m["zmp_margin_min_single"]["value"] >= 0.01          # on one foot from t = 2 s
+    assert m["fz_mean_rel_error"] <= 0.03
+    assert any("leg length" in c for c in m["planner_choices"])  # the motion was scaled to this robot
+    if mode == "torque":
+        assert m["tau_sat_ticks"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, duration", [("paper", 3.0), ("talos-one-foot", 3.5)])
+def test_bundled_scenarios_in_torque_mode(tmp_path, capsys, name, duration):
+    rc, err, m = _run(tmp_path, capsys, name, "--mode", "torque", "--duration", duration)
+    assert rc == 0 and all(_passed(m).values()), m["checks"]
+    assert m["mode"] == "torque" and m["tau_sat_ticks"] == 0
+
+
+def test_one_foot_needs_a_robot(tmp_path, capsys):
+    rc, err, m = _run(tmp_path, capsys, "one-foot")
+    assert rc == 2 and err.strip() == ("ifpc: scenario 'one-foot' runs on a robot you give: --robot CONFIG "
+                                       "(or --folder FOLDER)")
+    assert not (tmp_path / "o").exists()
+
+
+def test_one_foot_needs_a_second_foot(tmp_path, capsys, minimal_config):
+    cfg = tmp_path / "robot.toml"
+    cfg.write_text(minimal_config.read_text().replace('second_foot = "left_foot"\n', ""))
+    rc, err, m = _run(tmp_path, capsys, "one-foot", "--robot", cfg)
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert err.startswith(f"ifpc: {cfg}: no second_foot: scenario 'one-foot' needs the other foot")
+    assert not (tmp_path / "o").exists()
+
+
+def test_robot_and_folder_are_exclusive(tmp_path, capsys):
+    rc, err, m = _run(tmp_path, capsys, "one-foot", "--robot", "talos", "--folder", "talos")
+    assert rc == 2 and err.strip() == "ifpc: give --robot CONFIG or --folder FOLDER, not both"
+
+
+def test_bad_mode(tmp_path, capsys):
+    assert main(["sim", "paper", "--out", str(tmp_path / "o"), "--mode", "current"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--mode invalid choice: 'current'" in err
