@@ -14,7 +14,7 @@ import subprocess
 import sys
 
 import pytest
-from bundled import REPO
+from bundled import REPO, ROBOTS
 
 # the firmware tools are the package `firmware` of the checkout (not installed)
 if str(REPO) not in sys.path:
@@ -50,7 +50,7 @@ def report(tmp_path_factory):
 @pytest.mark.slow
 def test_every_build_obeys_the_firmware_rules(report):
     builds = {(b["robot"], b["real"]): b for b in report["builds"]}
-    assert set(builds) == {(r, t) for r in ("hrp2_sagittal", "talos_rf") for t in ("double", "float")}
+    assert set(builds) == {(r, t) for r in ROBOTS for t in ("double", "float")}
     for key, b in builds.items():
         assert b["ok"] and not b["violations"], (key, b["violations"])
         for rule in Rule:

@@ -112,7 +112,7 @@ def test_tiny_campaign_on_a_dask_local_cluster(tmp_path, capsys, monkeypatch):
 
 
 @pytest.mark.parametrize("argv, what", [
-    (("walk",), "ifpc: unknown scenario 'walk' (valid: one-foot, paper, talos-one-foot)"),
+    (("walk",), "ifpc: unknown scenario 'walk' (valid: paper, talos-one-foot)"),
     (("paper", "--workers", "0"), "ifpc: --workers must be >= 1, got 0"),
     (("paper", "--scheduler", "localhost"), "ifpc: --scheduler must be a scheduler address like tcp://host:port, "
                                             "got 'localhost'"),
