@@ -226,7 +226,31 @@ def prepare(name: str, *, folder=None, robot=None, mu: float = 1.0, scale: float
         world = build_world(config, model.joint_names, options=options, posture=theta0)
     except FrameError as exc:
         raise ScenarioError(str(exc)) from None
+    _check_statics(name, model, sc, spec, world, mu)
     return spec, model, config, sc, world, rep
+
+
+def static_torques(model, sc, spec, mu: float) -> np.ndarray:
+    """The joint torques that hold theta0 at rest: g1 (eq. 13 with ddtheta = dtheta = 0), less the second
+    foot's share of the weight through its chain in double support (ifpc.sim.torque)."""
+    theta0 = np.asarray(sc.theta0, dtype=float)
+    tau = model.gravity(theta0)
+    if sc.phases[0][1] == "double" and spec.swing is not None:
+        T_l, J_l = second_foot_jacobian(model, theta0, spec.swing)
+        tau = joint_torques(tau, J_l, share_wrench(model.g2(theta0), _soles(sc), T_l, mu=mu).lf)
+    return tau
+
+
+def _check_statics(name: str, model, sc, spec, world, mu: float) -> None:
+    """A posture that a joint cannot hold within its effort limit is refused before simulating (one line)."""
+    tau = static_torques(model, sc, spec, mu)
+    lo, hi = world.effort[:, 0], world.effort[:, 1]
+    over = np.maximum(tau - hi, lo - tau)
+    j = int(np.argmax(over))
+    if over[j] > 0:
+        raise ScenarioError(f"robot {model.name} cannot hold its posture for scenario '{name}': joint "
+                            f"{model.joint_names[j]} needs {tau[j]:.1f} N m at rest, beyond its effort limit "
+                            f"[{lo[j]:g}, {hi[j]:g}] N m (model file <limit effort>); nothing simulated")
 
 
 # ----------------------------------------------------------------------------- controller adapter
@@ -360,13 +384,9 @@ def _soles(sc) -> tuple:
 
 
 def torque_hold(model, sc, spec, mu: float):
-    """Torque mode's posture hold: the static torques of theta0 (g1, with the second foot's share of g2 through
-    its chain in double support) and the low-gain PD on theta0."""
+    """Torque mode's posture hold: the static torques of theta0 (`static_torques`) and the low-gain PD on theta0."""
     theta0 = np.asarray(sc.theta0, dtype=float)
-    tau = model.gravity(theta0)
-    if sc.phases[0][1] == "double" and spec.swing is not None:
-        T_l, J_l = second_foot_jacobian(model, theta0, spec.swing)
-        tau = joint_torques(tau, J_l, share_wrench(model.g2(theta0), _soles(sc), T_l, mu=mu).lf)
+    tau = static_torques(model, sc, spec, mu)
 
     def policy(t, s):
         return Command(theta0, np.zeros_like(theta0), tau=tau)
