@@ -35,6 +35,10 @@ class Sole:
     def as_dict(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in self.KEYS}
 
+    def mirrored(self) -> Sole:
+        """The other foot's sole: this one mirrored in y (x-z plane symmetry)."""
+        return Sole(self.x_front, self.x_back, -self.y_right, -self.y_left)
+
     def corners(self, R=None, p=None) -> np.ndarray:
         """(4, 2) counter-clockwise corners (x, y); posed by a rotation R (3x3) and origin p (3,) if given."""
         local = np.array([[self.x_back, self.y_right, 0.0], [self.x_front, self.y_right, 0.0],

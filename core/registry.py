@@ -9,7 +9,8 @@ A scenario file holds everything a scenario is, as data:
 * ``[motion]`` (built by :func:`ifpc.runtime.planning.build`): ``phases`` ([[t, "single" |
   "double"], ...]), ``steady`` ([t0, t1]: full amplitude), ``scale`` (``"fixed"``: lengths as
   written; ``"leg_length"``: times :func:`leg_length` / ``reference_leg_length``), ``zmp_margin``
-  and ``halvings`` (the automatic reduction of a scaled motion), ``com_to_support`` ([t0, t1]: the
+  and ``halvings`` (the automatic reduction of a scaled motion), ``angular_momentum`` (``"zero"``, the
+  default, or ``"planned"``: L_G(t) of a kinematic plan, ifpc.runtime.planning.planned_angular_momentum), ``com_to_support`` ([t0, t1]: the
   CoM blends over the support sole centre), ``[motion.com_ellipse]`` (x, z, period, t0, ramp_in,
   t_stop, ramp_out), ``[motion.hands]`` (radius, period, t0, lowest_at_start, optional
   plan_posture = [t0, t1]) and ``[motion.swing]`` (lift, t0, t1: the second foot rises in S);
@@ -44,7 +45,7 @@ __all__ = ["Check", "ScenarioDef", "RegistryError", "names", "robots", "get", "l
 _OPS = {"<": operator.lt, "<=": operator.le, ">=": operator.ge, ">": operator.gt}
 _TOP = {"name", "robot", "planar", "duration", "dt", "summary", "extends", "motion", "sim", "checks", "notes"}
 _MOTION = {"phases", "steady", "scale", "reference_leg_length", "zmp_margin", "halvings", "com_to_support",
-           "com_ellipse", "hands", "swing"}
+           "com_ellipse", "hands", "swing", "angular_momentum"}
 _ELLIPSE = {"x", "z", "period", "t0", "ramp_in", "t_stop", "ramp_out"}
 _HANDS = {"radius", "period", "t0", "lowest_at_start", "plan_posture"}
 _SWING = {"lift", "t0", "t1"}
@@ -202,6 +203,8 @@ def get(name: str) -> ScenarioDef:
     for key, allowed in (("com_ellipse", _ELLIPSE), ("hands", _HANDS), ("swing", _SWING)):
         if key in motion:
             _keys(path, f"motion.{key}", motion[key], allowed)
+    if motion.get("angular_momentum", "zero") not in ("zero", "planned"):
+        raise RegistryError(f"{path}: motion.angular_momentum: must be 'zero' or 'planned'")
     if motion.get("scale", "fixed") not in ("fixed", "leg_length"):
         raise RegistryError(f"{path}: motion.scale: must be 'fixed' or 'leg_length'")
     sim = _keys(path, "sim", data.get("sim", {}), _SIM)

@@ -25,7 +25,7 @@ from ..conventions import Sole
 from .config import ConfigError, RobotConfig, check_c_text, shown_key
 from .native import native_stderr
 from .posture import solve_posture
-from .sole import mirrored, sole_from_geometry
+from .sole import sole_from_geometry
 
 _REVOLUTE = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ": (0, 0, 1)}
 _UNBOUNDED = {"JointModelRUBX": (1, 0, 0), "JointModelRUBY": (0, 1, 0), "JointModelRUBZ": (0, 0, 1)}
@@ -471,7 +471,7 @@ def build_tree(config: RobotConfig) -> Tree:
         sole, why = sole_from_geometry(config)
         sole_source = "collision geometry of the support link" if sole is not None else f"none: {why}"
     second_sole = config.second_sole if config.second_sole is not None else (
-        mirrored(sole) if config.second_foot is not None and sole is not None else None)
+        sole.mirrored() if config.second_foot is not None and sole is not None else None)
     stance = Stance(sole, sole_source, config.second_foot, second_sole)
     tree = Tree(tuple(bodies), tuple(joints), support, base, extremities, chains, stance)
     if config.planar:

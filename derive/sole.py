@@ -99,8 +99,3 @@ def sole_from_geometry(config: RobotConfig) -> tuple[Sole | None, str]:
         return None, (f"the footprint of the support link's collision geometry (x {x0:.3f}..{x1:.3f}, "
                       f"y {y0:.3f}..{y1:.3f} m) does not contain RF")
     return sole, ""
-
-
-def mirrored(sole: Sole) -> Sole:
-    """The other foot's sole: the support sole mirrored in y (x-z plane symmetry)."""
-    return Sole(x_front=sole.x_front, x_back=sole.x_back, y_left=-sole.y_right, y_right=-sole.y_left)

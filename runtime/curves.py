@@ -1,12 +1,15 @@
 """Time curves in R^3 for the motion generator: constants, rest-to-rest blends, ramped ellipses.
 
 A curve maps times t (N,) to its derivative stack (4, N, 3): value, 1st, 2nd and 3rd time
-derivative. Every curve is built from septic smoothstep blends s(u) = 35u^4 - 84u^5 + 70u^6 - 20u^7
+derivative. Every analytic curve is built from septic smoothstep blends s(u) = 35u^4 - 84u^5 + 70u^6 - 20u^7
 (s(0) = 0, s(1) = 1, and s', s'', s''' vanish at both ends), so all references are C3:
 position, velocity, acceleration and jerk are continuous, at rest where a blend starts.
 
     com = Constant(r0) + Ellipse(u=(0.025, 0, 0), v=(0, 0, 0.05), period=2.0, t0=0.0, ramp_in=2.0)
     com.derivs(t)            # (4, N, 3)
+
+`Sampled` interpolates a derivative stack given on a uniform grid (a planned quantity such as the
+angular momentum of a kinematic plan) by septic Hermite pieces: C3 as well.
 """
 
 from __future__ import annotations
@@ -129,3 +132,46 @@ class Sum(Curve):
 
     def derivs(self, t) -> np.ndarray:
         return sum(p.derivs(t) for p in self.parts)
+
+
+def _septic_hermite() -> np.ndarray:
+    """The 8 x 8 matrix from the derivatives 0..3 of p at u = 0 and at u = 1 to the coefficients
+    c_0..c_7 of the septic p(u) = sum c_j u^j through them."""
+    A = np.zeros((8, 8))
+    for i in range(4):
+        A[i, i] = math.factorial(i)                                        # d^i/du^i u^i at u = 0
+        for j in range(i, 8):
+            A[4 + i, j] = math.factorial(j) / math.factorial(j - i)        # d^i/du^i u^j at u = 1
+    return np.linalg.inv(A)
+
+
+_HERMITE = _septic_hermite()
+
+
+@dataclass(frozen=True, eq=False)
+class Sampled(Curve):
+    """The septic Hermite interpolant of a derivative stack `d` (4, K, 3) given at t0 + k h, k = 0..K-1:
+    value and first three derivatives match at every node, so the curve is C3; held at its end values
+    (zero derivatives) outside [t0, t0 + (K - 1) h]."""
+
+    t0: float
+    h: float
+    d: np.ndarray
+
+    def derivs(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        K = self.d.shape[1]
+        x = np.clip((t - self.t0) / self.h, 0.0, K - 1.0)
+        k = np.minimum(x.astype(int), K - 2)
+        u = x - k
+        scale = self.h ** np.arange(4)[:, None, None]                      # d/du = h d/dt
+        ends = np.concatenate([self.d[:, k] * scale, self.d[:, k + 1] * scale])
+        c = np.einsum("ij,jnc->inc", _HERMITE, ends)                       # (8, N, 3) coefficients in u
+        out = np.zeros((4, t.size, 3))
+        for i in range(4):                                                 # d^i/dt^i = h^-i d^i/du^i
+            for j in range(i, 8):
+                out[i] += (math.factorial(j) / math.factorial(j - i)) * c[j] * (u ** (j - i))[:, None]
+            out[i] /= self.h ** i
+        outside = (t < self.t0) | (t > self.t0 + (K - 1) * self.h)
+        out[1:, outside] = 0.0
+        return out

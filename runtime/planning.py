@@ -24,7 +24,8 @@ With ``scale = "leg_length"`` every length is multiplied by ``leg_length(model) 
 reference_leg_length`` (ifpc.registry.leg_length), then the hand circles are halved while the reach
 check (`check_reach`) fails or its path enters the inner half of a joint's limit band (`LIMIT_BAND`), and the CoM amplitudes while the feasibility check (`check_motion`)
 fails or leaves less than `zmp_margin` (at most 40 % of the sole's half-width) of ZMP margin, at
-most `halvings` times each; `Scenario.choices` says what was chosen and why, and a motion that is
+most `halvings` times each. With ``angular_momentum = "planned"`` L_G(t) is that of a kinematic plan of the
+motion with the base orientation held (`planned_angular_momentum`), not zero. `Scenario.choices` says what was chosen and why, and a motion that is
 still infeasible raises `Unstandable` (one line).
 
     sc = scenario("paper")                 # or scenario("one-foot", model), scenario("paper", model, config, theta0)
@@ -46,10 +47,13 @@ import numpy as np
 from ifpc import bundled, registry
 from ifpc.conventions import Sole, so3_log
 
-from .curves import Blend, Constant, Ellipse
+from .curves import Blend, Constant, Curve, Ellipse, Sampled
 from .load import load
 from .references import ExtremityPlan, Scenario
 
+
+#: damping of the kinematic plan's least squares (m or rad): a singular task does not jump the plan
+DAMPING = 1e-4
 
 #: the controller's joint-limit band, a fraction of each joint's range (IFPC_LIMIT_BAND in runtime/c/ifpc.h)
 LIMIT_BAND = 0.1
@@ -231,7 +235,7 @@ def build(defn: registry.ScenarioDef, model, config=None, theta0=None, *, scale:
         base, _ = model.base_pose(theta0)
         lf = base @ model.extremity(foot, theta0, zero).pose
         robot = model.manifest.robot
-        rect = robot.second_sole or Sole(sole.x_front, sole.x_back, -sole.y_right, -sole.y_left)
+        rect = robot.second_sole or sole.mirrored()  # the manifest has it whenever second_foot is set
         second = (lf, rect)
         if "swing" in motion:
             s = motion["swing"]
@@ -294,8 +298,15 @@ def _reduced(defn, model, config, theta0, scale: float, centred: bool, mu: float
     need = min(float(motion.get("zmp_margin", 0.0)), 0.4 * half)
     factor = 1.0
     for n in range(halvings + 1):
+        if motion.get("angular_momentum") == "planned":
+            L, joint_margin = planned_angular_momentum(model, sc)
+            sc = replace(sc, angular_momentum=L)
         rep = check_motion(sc, mu=mu)
         margin = rep.worst()["zmp_margin"][0]
+        if motion.get("angular_momentum") == "planned" and joint_margin[0] < 0:
+            raise Unstandable(f"robot {model.name}: scenario '{defn.name}': the kinematic plan of the motion takes "
+                              f"{joint_margin[1]} {-joint_margin[0]:.3f} rad past its limit at t = {joint_margin[2]:.2f} s "
+                              "(the legs cannot carry the CoM over the support sole with the base level)")
         if rep.feasible and margin >= need:
             choices.append(f"CoM amplitudes x {factor:g}: ZMP margin {100 * margin:.2f} cm >= {100 * need:.2f} cm, "
                            "f_z > 0 and friction inside the cone")
@@ -308,6 +319,9 @@ def _reduced(defn, model, config, theta0, scale: float, centred: bool, mu: float
         choices.append(f"CoM amplitudes halved to x {factor / 2:g}: {why}")
         factor *= 0.5
         sc = build(defn, model, config, theta0, scale=scale, centred=centred, radius=radius, com_factor=factor)
+    if motion.get("angular_momentum") == "planned":
+        choices.append(f"L_G from a kinematic plan with the base orientation held (worst joint-limit margin "
+                       f"{joint_margin[0]:.3f} rad, {joint_margin[1]}), not zero")
     return replace(sc, choices=tuple(choices))
 
 
@@ -341,4 +355,68 @@ def scenario(name: str, model=None, config=None, theta0=None, *, scale: float = 
                          f"{model.name} is {'planar' if model.planar else '3D'}")
     if defn.motion.get("scale") == "leg_length":
         return _reduced(defn, model, config, theta0, scale, centred, mu)
-    return build(defn, model, config, theta0, scale=scale, centred=centred)
+    sc = build(defn, model, config, theta0, scale=scale, centred=centred)
+    if defn.motion.get("angular_momentum") == "planned":
+        sc = replace(sc, angular_momentum=planned_angular_momentum(model, sc)[0])
+    return sc
+
+
+def planned_angular_momentum(model, sc: Scenario, *, dt: float = 0.01, iterations: int = 4,
+                             pull: float = 1.0) -> tuple[Curve, tuple[float, str, float]]:
+    """L_G(t) of the scenario's motion with the base orientation held (paper section 2: L_G is the motion
+    planner's), and the worst joint-limit margin of that plan: (rad or m, negative: outside; joint; time).
+
+    Why: with L_G = 0 a robot whose mass is in its legs (Alexander: 2.1 kg above the pelvis of 49 kg)
+    cannot lean its legs to move the CoM sideways, since leaning them is angular momentum that nothing
+    above the pelvis can cancel; the controller then rolls the light pelvis instead, until a hip roll
+    reaches its limit. The plan: every sample dt, Newton steps on the stacked tasks (CoM at the
+    reference, base orientation at its start, the S-frame extremities (the swing foot) at their
+    references) over the joints of no B-frame chain (the hands' chains stay at theta0: their motion is
+    the controller's null-space business, and an arm hanging straight is a singular start), with a
+    null-space pull towards theta0 (`pull`, 1/s); theta' by central differences; L_G = the angular rows
+    of h_S minus r_G x (m r_G'); its derivatives by finite differences; interpolated C3.
+    """
+    ts = sc.times(dt)
+    refs = sc.sample_many(ts)
+    theta0 = np.asarray(sc.theta0, dtype=float)
+    theta = theta0.copy()
+    R0 = model.base_pose(theta0)[0][:3, :3]
+    robot = model.manifest.robot
+    lo, hi = np.asarray(robot.theta_min, float), np.asarray(robot.theta_max, float)
+    thetas = np.zeros((ts.size, model.nj))
+    held = {j for n, p in sc.extremities.items() if p.frame == "B" for j in model.extremity_joints[n]}
+    free = [j for j in range(model.nj) if j not in held]
+    for i, ref in enumerate(refs):
+        for _ in range(iterations):
+            rows, errs = [], []
+            rows.append(model.d21(theta)[:3] / sc.mass)                   # CoM: m r_G' = D21[linear] theta'
+            errs.append(ref.com - model.com(theta))
+            T_sb, J_b = model.base_pose(theta)
+            rows.append(J_b[3:])
+            errs.append(so3_log(R0 @ T_sb[:3, :3].T))
+            for n, e in ref.extremities.items():
+                if e.frame == "S":
+                    T, J = model.extremity_in_s(n, theta)
+                    rows.append(J)
+                    errs.append(np.concatenate([e.pos - T[:3, 3], so3_log(e.rot @ T[:3, :3].T)]))
+            J, err = np.vstack(rows)[:, free], np.concatenate(errs)
+            Jp = J.T @ np.linalg.inv(J @ J.T + DAMPING**2 * np.eye(J.shape[0]))   # damped: no jump at a singularity
+            q = theta[free]
+            theta[free] = q + Jp @ err + (np.eye(len(free)) - Jp @ J) @ (dt * pull * (theta0[free] - q))
+        if not np.abs(err).max() < 0.01:  # lost the path: the plan is not a motion of this robot
+            raise Unstandable(f"robot {model.name}: scenario '{sc.name}': the kinematic plan of the motion loses "
+                              f"its path at t = {ts[i]:.2f} s (task error {np.abs(err).max():.3g} m or rad)")
+        thetas[i] = theta
+    dtheta = np.gradient(thetas, dt, axis=0)
+    L = np.zeros((ts.size, 3))
+    for i in range(ts.size):
+        h = model.momentum(thetas[i], dtheta[i])
+        r = model.com(thetas[i])
+        L[i] = h[3:] - np.cross(r, h[:3])
+    d = np.zeros((4, ts.size, 3))
+    d[0] = L
+    for k in range(1, 4):
+        d[k] = np.gradient(d[k - 1], dt, axis=0)
+    margins = np.minimum(thetas - lo, hi - thetas)
+    i, j = np.unravel_index(int(np.argmin(margins)), margins.shape)
+    return Sampled(float(ts[0]), dt, d), (float(margins[i, j]), model.joint_names[j], float(ts[i]))

@@ -33,6 +33,18 @@ position references.  The state is never written during a run; external pushes
 (``Harness.pushes``, :class:`ifpc.sim.faults.PushSchedule`) are forces set before each
 physics step.
 
+No Python runs between the physics steps of a period: every tick the harness evaluates the
+interpolation at the ends of the period's physics steps at once (numpy, one row per step) and
+writes those servo controls into the MuJoCo actuator history buffers of the theta servos
+(:func:`ifpc.sim.world.build_world` gives them ``nsample`` slots, zero-order hold), stamped so that
+with the actuators' ``delay`` set to one control period step j reads row j; one
+``mj_step(model, data, nstep=substeps)`` then runs the period (with pushes: the steps one by one,
+each after its push force is set).  The delay is set only while the harness steps, so
+``mjData.ctrl`` drives the servos at any other time (``World.place``, ``mj_forward``); it holds the
+last step's control after each period.  A world whose servos have no (or too short a) history
+buffer, or ``Harness(ctrl_history=False)``, writes ``mjData.ctrl`` from Python before each step
+instead, with the same controls (the same trajectory to the last bit).
+
 Torque mode (``WorldOptions(mode="torque")``, :mod:`ifpc.sim.torque` for the torques): every tick
 the harness writes ``Command.tau`` to the joint motors and the low-gain joint PD's target once,
 both held over the period (zero-order hold, no Python between the physics steps).  The PD target
@@ -167,7 +179,8 @@ class Harness:
     """Runs a policy on a :class:`World` at a fixed control period."""
 
     def __init__(self, world: World, *, control_dt: float = 0.005, frames: Mapping[str, str] | None = None,
-                 servo_interp: str = "accel", fall_height: float = 0.6, fall_tilt_deg: float = 45.0):
+                 servo_interp: str = "accel", fall_height: float = 0.6, fall_tilt_deg: float = 45.0,
+                 ctrl_history: bool = True):
         if servo_interp not in ("accel", "hermite", "linear", "hold"):
             raise ValueError(f"servo_interp must be 'accel', 'hermite', 'linear' or 'hold', got {servo_interp!r}")
         self.world = world
@@ -190,6 +203,11 @@ class Harness:
         self.com0 = None
         self.torque = world.mode == "torque"
         self._tau = np.zeros(world.nj)  # torque mode: the motor torques of this period
+        # angle mode: the ends of the physics steps of a period (a column: one row per step), then the period's end
+        self._taus = np.append(ts * np.arange(1, self.substeps + 1), self.control_dt).reshape(-1, 1)
+        self._end = None            # (position, velocity) servo targets at the end of the current period
+        self._ctrl = None           # (substeps, nj) servo controls of the current period's physics steps
+        self._history = None if self.torque or not ctrl_history else _CtrlHistory.of(world, self.substeps)
         #: external forces applied every physics step (an :class:`ifpc.sim.faults.PushSchedule`), or None
         self.pushes = None
 
@@ -204,6 +222,8 @@ class Harness:
         self._seg = None
         self._seg_start = (self._theta_ref.copy(), self._dtheta_ref.copy())
         self._tau = np.zeros_like(self._theta_ref)
+        self._end = self.servo_targets(self.control_dt)
+        self._ctrl = None
         d = self.world.data
         self.rf0 = d.site_xpos[self.world.support.site].copy()
         self.com0 = d.subtree_com[self.world.root_body].copy()
@@ -250,7 +270,7 @@ class Harness:
             zmp=measure.zmp(wrench), zmp_ft=measure.zmp(wrench_ft), rf=rf, support_R=R_s, tilt_deg=tilt,
             slip=float(np.linalg.norm((rf - self.rf0)[:2])), feet=feet, frames_B=frames_B, frames_S=frames_S,
             vel_B=vel_B, ncon=int(d.ncon), fell=fell,
-            theta_servo=None if self._theta_ref is None else self.servo_targets(self.control_dt)[0].copy())
+            theta_servo=None if self._end is None else self._end[0].copy())
 
     # -- actuation --------------------------------------------------------------------
     def command(self, theta_ref, dtheta_ref=None) -> None:
@@ -261,7 +281,7 @@ class Harness:
         if not np.all(np.isfinite(theta_ref)):
             raise FloatingPointError("theta_ref is not finite")
         if self._seg is not None:  # where the servo target is now: the end of the last segment
-            self._seg_start = self.servo_targets(self.control_dt)
+            self._seg_start = self._end
         self._theta_prev, self._dtheta_prev = self._theta_ref, self._dtheta_ref
         self._theta_ref = theta_ref.copy()
         if dtheta_ref is None:
@@ -269,6 +289,18 @@ class Harness:
         else:
             self._dtheta_ref = np.asarray(dtheta_ref, dtype=float).copy()
         self._seg = True
+        if self.torque:
+            self._end = self.servo_targets(self.control_dt)
+        else:
+            self._plan()
+
+    def _plan(self) -> None:
+        """Angle mode: the period's servo targets at once (at the end of each physics step, and at the period's
+        end) and the servos' controls ``target + kv/kp * velocity target`` of its physics steps."""
+        pos, vel = self.servo_targets(self._taus)
+        n = self.substeps
+        self._end = (pos[n], vel[n])
+        self._ctrl = pos[:n] + (self.world.kv / self.world.kp) * vel[:n]
 
     def set_torque(self, tau) -> None:
         """Set the motor torques for the coming control period (torque mode)."""
@@ -279,16 +311,18 @@ class Harness:
             raise FloatingPointError("tau is not finite")
         self._tau = tau.copy()
 
-    def servo_targets(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
-        """(position, velocity) servo targets at ``tau`` s into the current control period."""
+    def servo_targets(self, tau) -> tuple[np.ndarray, np.ndarray]:
+        """(position, velocity) servo targets at ``tau`` s into the current control period: (nj,) arrays for a
+        float ``tau``, (k, nj) for a column of k times (shape (k, 1)), row i at ``tau[i, 0]``."""
         p0, v0, p1, v1 = self._theta_prev, self._dtheta_prev, self._theta_ref, self._dtheta_ref
         h = self.control_dt
         if self.torque:  # the low-gain PD holds the middle of the period
             return p1 - 0.5 * h * v1, v1
-        if self.servo_interp == "hold":
-            return p1, v1
-        if self.servo_interp == "linear":
-            return p0 + (p1 - p0) * (tau / h), v1
+        if self.servo_interp in ("hold", "linear"):  # velocity target dtheta_k (a row per time for an array tau)
+            v = v1 if np.ndim(tau) == 0 else np.broadcast_to(v1, np.broadcast_shapes(np.shape(tau), v1.shape))
+            if self.servo_interp == "hold":
+                return (p1 if np.ndim(tau) == 0 else np.broadcast_to(p1, v.shape)), v
+            return p0 + (p1 - p0) * (tau / h), v
         if self.servo_interp == "accel":
             # constant acceleration from where the target is, plus a smoothstep correction that
             # lands on theta_k - h/2 dtheta_k (zero when the references are consistent)
@@ -323,14 +357,28 @@ class Harness:
             self._advance_torque()
             return
         w, m, d = self.world, self.world.model, self.world.data
-        act, ratio = w.theta_act, w.kv / w.kp
-        ts = m.opt.timestep
-        for j in range(self.substeps):
-            pos, vel = self.servo_targets((j + 1) * ts)
-            d.ctrl[act] = pos + ratio * vel
-            if self.pushes is not None:
-                self.pushes.apply(d)
-            mujoco.mj_step(m, d)
+        if self._ctrl is None:  # no command since reset: the targets stay where they are
+            self._plan()
+        ctrl, act, hist = self._ctrl, w.theta_act, self._history
+        if hist is None:  # Python writes each physics step's control
+            for j in range(self.substeps):
+                d.ctrl[act] = ctrl[j]
+                if self.pushes is not None:
+                    self.pushes.apply(d)
+                mujoco.mj_step(m, d)
+            return
+        hist.load(d, ctrl)
+        m.actuator_delay[act] = hist.delay
+        try:
+            if self.pushes is None:
+                mujoco.mj_step(m, d, nstep=self.substeps)
+            else:
+                for _ in range(self.substeps):
+                    self.pushes.apply(d)
+                    mujoco.mj_step(m, d)
+        finally:
+            m.actuator_delay[act] = 0.0
+            d.ctrl[act] = ctrl[-1]
 
     def _advance_torque(self) -> None:
         """One control period of torque mode: motor torques and PD target held (zero-order hold)."""
@@ -416,6 +464,50 @@ class Harness:
         row["tau_sat"], row["tau_max_ratio"] = n, ratio
         meta["tau_sat_ticks"] += int(n > 0)
         meta["tau_sat_joint_ticks"] += n
+
+
+class _CtrlHistory:
+    """The theta servos' MuJoCo actuator history buffers (``nsample`` >= the substeps, zero-order hold), loaded
+    with a control period's servo controls so that one ``mj_step(m, d, nstep)`` applies control row j at step j.
+
+    A buffer is ``[user, cursor, times (nsample), values (nsample)]``, a ring whose newest sample is at
+    ``cursor``; each step first reads the sample at ``time - delay`` (the latest whose timestamp is not after
+    it) and then writes ``ctrl`` stamped ``time`` over the oldest.  With ``delay`` one control period, the period
+    starting at t0 and ``ts`` the timestep, the ring is filled oldest first with the rows' timestamps
+    ``t0 - delay + (j - 1/2) ts`` (half a step before step j reads, so no rounding of ``time`` picks a
+    neighbour), after ``nsample - substeps`` older copies of row 0: step j overwrites slot j of the ring
+    order, never a row still to be read."""
+
+    def __init__(self, model, act: np.ndarray, nsample: int, substeps: int):
+        ts = model.opt.timestep
+        self.n, self.delay = nsample, substeps * ts
+        self.adr = np.asarray(model.actuator_historyadr[act], dtype=np.intp)
+        k = np.arange(nsample)
+        self.offsets = (k - (nsample - substeps) - 0.5) * ts - self.delay
+        self.rows = np.maximum(k - (nsample - substeps), 0)
+        self._slots = {}  # cursor -> (timestamp indices, value indices), (nj, nsample) each, in ring order
+
+    @classmethod
+    def of(cls, world: World, substeps: int):
+        """The history of ``world``'s theta servos, or None when a servo has none or one shorter than ``substeps``."""
+        m, act = world.model, np.asarray(world.theta_act, dtype=int)
+        if act.size == 0 or np.any(m.actuator_historyadr[act] < 0):
+            return None
+        n = m.actuator_history[act]
+        if np.any(n[:, 0] != n[0, 0]) or n[0, 0] < substeps or np.any(n[:, 1] != 0) or np.any(m.actuator_delay[act]):
+            return None
+        return cls(m, act, int(n[0, 0]), substeps)
+
+    def load(self, d, ctrl: np.ndarray) -> None:
+        """Fill the buffers for the period starting now with ``ctrl`` (substeps, nj): step j applies ``ctrl[j]``."""
+        h = d.history
+        c = int(h[self.adr[0] + 1])  # the servos step together: one cursor
+        idx = self._slots.get(c)
+        if idx is None:
+            ring = self.adr.reshape(-1, 1) + 2 + (c + 1 + np.arange(self.n)) % self.n  # oldest first
+            idx = self._slots[c] = (ring, ring + self.n)
+        h[idx[0]] = d.time + self.offsets
+        h[idx[1]] = ctrl[self.rows].T
 
 
 def default_columns(s: Sample, world: World) -> dict:

@@ -92,7 +92,7 @@ def foot_ft_wrench(world, foot, point=None) -> np.ndarray:
     (zero acceleration): ground = -parent - gravity of the mass below the sensor,
     which is compensated statically with its known mass and CoM.
     """
-    m, d = world.model, world.data
+    d = world.data
     ref = d.site_xpos[world.support.site] if point is None else np.asarray(point, dtype=float)
     R = d.site_xmat[foot.ft_site].reshape(3, 3)
     p = d.site_xpos[foot.ft_site]

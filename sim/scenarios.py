@@ -37,7 +37,7 @@ from ifpc.manifest import Manifest
 from ifpc.runtime.references import controller_reference
 from ifpc.sim.faults import Faults, PushSchedule, Sensors
 from ifpc.sim.harness import Command, Harness, Log, posture_hold
-from ifpc.sim.torque import joint_torques, second_foot_jacobian, share_wrench, torque_command
+from ifpc.sim.torque import joint_torques, share_wrench, torque_command
 from ifpc.sim.world import FrameError, ServoParams, WorldOptions, build_world
 
 __all__ = ["SimSpec", "sim_spec", "ScenarioError", "InfeasibleReference", "RunResult", "run_scenario",
@@ -205,6 +205,18 @@ def prepare(name: str, *, folder=None, robot=None, mu: float = 1.0, scale: float
     if unknown:
         raise ScenarioError(f"posture override: no joint '{unknown[0]}' in {model.name}")
     theta0 = np.array([{**dict(zip(model.joint_names, robot_m.posture)), **(posture or {})}[n] for n in model.joint_names])
+    faults = faults or Faults()
+    options = WorldOptions(**{**dict(timestep=timestep, mu=mu, feet=spec.feet, servo=spec.servo,
+                                     mass_error=faults.mass_error, com_error=faults.com_error),
+                              **(world_options or {})})
+    try:
+        world = build_world(config, model.joint_names, options=options, posture=theta0)
+    except FrameError as exc:
+        raise ScenarioError(str(exc)) from None
+    # a posture the joints cannot hold is refused before the motion is planned
+    double = defn.motion["phases"][0][1] == "double"
+    soles = (config.sole, config.second_sole or config.sole.mirrored())
+    _check_statics(name, model, static_torques(model, theta0, soles, spec.swing if double else None, mu), world)
     try:
         sc = scenario(name, model, config, theta0, scale=scale, mu=mu)
     except ValueError as exc:  # a robot that lacks what the motion needs, or cannot stand it
@@ -218,32 +230,22 @@ def prepare(name: str, *, folder=None, robot=None, mu: float = 1.0, scale: float
         v, tv = worst[k]
         raise InfeasibleReference(f"infeasible reference for scenario '{name}': {what[k]} "
                                   f"(margin {v:.4g} {rep.UNITS[k]} at t = {tv:.3f} s); nothing simulated")
-    faults = faults or Faults()
-    options = WorldOptions(**{**dict(timestep=timestep, mu=mu, feet=spec.feet, servo=spec.servo,
-                                     mass_error=faults.mass_error, com_error=faults.com_error),
-                              **(world_options or {})})
-    try:
-        world = build_world(config, model.joint_names, options=options, posture=theta0)
-    except FrameError as exc:
-        raise ScenarioError(str(exc)) from None
-    _check_statics(name, model, sc, spec, world, mu)
     return spec, model, config, sc, world, rep
 
 
-def static_torques(model, sc, spec, mu: float) -> np.ndarray:
+def static_torques(model, theta0, soles, second_foot: str | None, mu: float) -> np.ndarray:
     """The joint torques that hold theta0 at rest: g1 (eq. 13 with ddtheta = dtheta = 0), less the second
-    foot's share of the weight through its chain in double support (ifpc.sim.torque)."""
-    theta0 = np.asarray(sc.theta0, dtype=float)
+    foot's share of the weight through its chain when it stands too (second_foot; ifpc.sim.torque)."""
+    theta0 = np.asarray(theta0, dtype=float)
     tau = model.gravity(theta0)
-    if sc.phases[0][1] == "double" and spec.swing is not None:
-        T_l, J_l = second_foot_jacobian(model, theta0, spec.swing)
-        tau = joint_torques(tau, J_l, share_wrench(model.g2(theta0), _soles(sc), T_l, mu=mu).lf)
+    if second_foot is not None:
+        T_l, J_l = model.extremity_in_s(second_foot, theta0)
+        tau = joint_torques(tau, J_l, share_wrench(model.g2(theta0), soles, T_l, mu=mu).lf)
     return tau
 
 
-def _check_statics(name: str, model, sc, spec, world, mu: float) -> None:
+def _check_statics(name: str, model, tau, world) -> None:
     """A posture that a joint cannot hold within its effort limit is refused before simulating (one line)."""
-    tau = static_torques(model, sc, spec, mu)
     lo, hi = world.effort[:, 0], world.effort[:, 1]
     over = np.maximum(tau - hi, lo - tau)
     j = int(np.argmax(over))
@@ -386,7 +388,8 @@ def _soles(sc) -> tuple:
 def torque_hold(model, sc, spec, mu: float):
     """Torque mode's posture hold: the static torques of theta0 (`static_torques`) and the low-gain PD on theta0."""
     theta0 = np.asarray(sc.theta0, dtype=float)
-    tau = static_torques(model, sc, spec, mu)
+    double = sc.phases[0][1] == "double"
+    tau = static_torques(model, theta0, _soles(sc), spec.swing if double else None, mu)
 
     def policy(t, s):
         return Command(theta0, np.zeros_like(theta0), tau=tau)
@@ -446,7 +449,7 @@ def simulate(name: str, *, duration: float | None = None, folder=None, robot=Non
     if video_path is not None:
         from ifpc.sim.video import VideoRecorder
         recorder = VideoRecorder(world, video_path, control_dt=sc.dt)  # fails early and clearly
-    ext_frames = {e.name: e.frame for e in config.extremities}
+    ext_frames = {e.name: f"ifpc_ext_{e.name}" for e in config.extremities}  # sites at the extremity points
     h = Harness(world, control_dt=sc.dt, frames=ext_frames, servo_interp=servo_interp)
     h.reset(sc.theta0)
     hold = torque_hold(model, sc, spec, mu) if mode == "torque" else posture_hold(sc.theta0)

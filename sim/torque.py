@@ -33,7 +33,7 @@ import numpy as np
 from ifpc.conventions import PLANAR_ROWS, Sole, zmp_from_wrench
 from ifpc.runtime.controller import Phase
 
-__all__ = ["FootWrenches", "TorqueCommand", "share_wrench", "transport", "second_foot_jacobian",
+__all__ = ["FootWrenches", "TorqueCommand", "share_wrench", "transport",
            "joint_torques", "torque_command"]
 
 
@@ -61,11 +61,6 @@ class TorqueCommand:
 def _cross(a, b) -> np.ndarray:
     """a x b for 3-vectors."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def _skew(r) -> np.ndarray:
-    """[r]x, the matrix of r x ."""
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
 
 
 def _six(v) -> np.ndarray:
@@ -138,23 +133,6 @@ def share_wrench(Q, soles: tuple[Sole, Sole], lf_pose=None, *, mu: float = 1.0) 
                         friction_ok=fric_r and fric_l)
 
 
-def second_foot_jacobian(model, theta, name: str = "left_foot") -> tuple[np.ndarray, np.ndarray]:
-    """(pose of the extremity frame ``name`` in S (4x4), its twist Jacobian relative to S over all theta
-    (nt x nj, velocity of its origin ; angular velocity, S axes))."""
-    theta = np.asarray(theta, dtype=float)
-    T_sb, J_b = model.base_pose(theta)
-    ext = model.extremity(name, theta, np.zeros(model.nj))
-    T = T_sb @ ext.pose
-    R = T_sb[:3, :3]
-    # v_LF = v_B + w_B x (p_LF - p_B) + R_SB ^Bv_LF,  w_LF = w_B + R_SB ^Bw_LF  (section 3.1: ^B xi = xi - xi_B)
-    J = _six(J_b)
-    J[:3] -= _skew(T[:3, 3] - T_sb[:3, 3]) @ J[3:]
-    Je = _six(ext.jac)
-    J[:3, ext.joints] += R @ Je[:3]
-    J[3:, ext.joints] += R @ Je[3:]
-    return T, _rows(J, model.nt)
-
-
 def joint_torques(tau_rf, J_lf, F_lf) -> np.ndarray:
     """Eq. 13 with the second foot's contact: tau = (D11 ddtheta + vC1 + g1) - J_LF^T F_LF."""
     return np.asarray(tau_rf, dtype=float) - np.asarray(J_lf, dtype=float).T @ np.asarray(F_lf, dtype=float)
@@ -171,6 +149,6 @@ def torque_command(res, state, model, soles: tuple[Sole, Sole], phase, *, second
     measured ``state`` (theta), ``res.wrench`` shared between the feet in double support (``phase``)."""
     if not _is_double(phase):
         return TorqueCommand(np.asarray(res.tau, dtype=float).copy(), share_wrench(res.wrench, soles, mu=mu))
-    T_l, J_l = second_foot_jacobian(model, state.theta, second_foot)
+    T_l, J_l = model.extremity_in_s(second_foot, state.theta)
     feet = share_wrench(res.wrench, soles, T_l, mu=mu)
     return TorqueCommand(joint_torques(res.tau, J_l, feet.lf), feet)

@@ -14,7 +14,9 @@
   joint, holding its locked value), a stiff local PD whose gains come from a
   servo bandwidth and damping ratio and the joint's inertia with the support foot
   held (``kp = (D11_ii + armature) w^2``, ``kv = 2 zeta (D11_ii + armature) w``),
-  and the reflected rotor inertia as joint armature;
+  and the reflected rotor inertia as joint armature; each theta servo has a MuJoCo control
+  history buffer (``nsample``: 20 ms of physics steps, no delay) that the harness fills with a
+  control period's interpolated targets;
 * torque mode (``WorldOptions.mode = "torque"``): per theta joint a motor actuator
   ``motor_<joint>`` (ctrl = the feed-forward torque, N m or N) and a low-gain joint PD (the
   position actuator ``servo_<joint>``, same inertia rule at ``ServoParams.torque_bandwidth_hz``,
@@ -26,7 +28,8 @@
 * effort limits: MuJoCo clamps the total actuator force on each joint (motor + PD) to the
   joint's ``actfrcrange`` (from URDF ``<limit effort>`` or MJCF ``actuatorfrcrange``), in C;
   a joint without one is unlimited (``World.effort`` is then -inf, +inf);
-* sites: ``ifpc_S_<foot>`` at each foot's sole frame (the first is S, the support
+* sites: ``ifpc_ext_<extremity>`` at each config extremity's point (its frame moved by its offset),
+  ``ifpc_S_<foot>`` at each foot's sole frame (the first is S, the support
   frame with the config's offset) and ``ifpc_ft_<foot>`` at the foot's ankle
   (origin of the first jointed body above the sole), carrying a MuJoCo
   ``force`` and ``torque`` sensor: a 6-axis force/torque sensor as on HRP-2;
@@ -86,9 +89,10 @@ class ServoParams:
     torque_damping_ratio: float = 1.0
 
     #: armature from the robot's mass and size instead of `armature`, when > 0: a_i = armature_rule m_i length^2,
-    #: m_i the mass joint i moves (its subtree seen from the base), length the robot's leg length (m). With 0.05
-    #: this gives Talos 0.2-0.6 kg m^2 on the legs and 0.2 on the upper arm, its tuned values, and 0.05 or less on
-    #: the wrists: the reflected rotor inertia of a geared joint grows with the load its motor is sized for.
+    #: m_i the mass joint i moves (its subtree seen from the base), length the robot's leg length (m): the
+    #: reflected rotor inertia of a geared joint grows with the load its motor is sized for. With 0.05 this gives
+    #: Talos 0.09-1.03 kg m^2 on the legs (its tuned value 0.5), 2.3-2.4 on the torso (0.5), 0.29-0.56 on the
+    #: upper arms (0.2) and 0.1-0.22 on the wrists (0.1): the tuned values' order of magnitude.
     armature_rule: float = 0.0
     length: float = 1.0
 
@@ -274,11 +278,6 @@ def _jointed_ancestor(body):
     return b if b is not None and b.first_joint() is not None else body
 
 
-def _mirrored(sole: Sole) -> Sole:
-    """The sole mirrored in y (the other foot's)."""
-    return Sole(sole.x_front, sole.x_back, -sole.y_right, -sole.y_left)
-
-
 def _add_skeleton(spec: mujoco.MjSpec) -> None:
     """Add a visual-only capsule from every robot body without geoms to each of its children."""
     bare = {b.name for b in spec.bodies if b.name != "world" and b.first_geom() is None}
@@ -347,7 +346,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
         # the sole frame: the support frame with support_offset, another foot's frame with its extremity's offset
         offset = config.support_offset if k == 0 else next((e.offset for e in config.extremities if e.frame == frame), (0, 0, 0))
         pos = pos + R @ np.asarray(offset, dtype=float)
-        sole = config.sole if k == 0 else (config.second_sole or _mirrored(config.sole))
+        sole = config.sole if k == 0 else (config.second_sole or config.sole.mirrored())
         short = "support" if k == 0 else f"foot{k}"
         quat = matrix_to_quat(R)
         site = body.add_site(name=f"ifpc_S_{short}", pos=list(pos), quat=list(quat), size=[0.01, 0.01, 0.01])
@@ -366,6 +365,10 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
         spec.add_sensor(name=f"ifpc_torque_{short}", type=mujoco.mjtSensor.mjSENS_TORQUE,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=ft.name)
         foot_specs.append((short, frame, body.name, site.name, f"ifpc_sole_{short}", ft.name, ftb.name, sole))
+    for e in config.extremities:  # the extremity points: their frames moved by the config's offsets
+        body, pos, R = _resolve_frame(spec, e.frame)
+        body.add_site(name=f"ifpc_ext_{e.name}", pos=list(pos + R @ np.asarray(e.offset, dtype=float)),
+                      quat=list(matrix_to_quat(R)), size=[0.005, 0.005, 0.005])
 
     # joints: theta, locked, unknown
     joints = {j.name: j for j in spec.joints}
@@ -412,6 +415,11 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
         I = inert[n]
         act = spec.add_actuator(name=f"servo_{n}", target=n, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_position(kp=I * w * w, kv=2 * zeta * I * w)
+        if not torque and n not in locked:
+            # angle mode: a control history buffer (zero-order hold; no delay: ctrl drives the servo) of the physics
+            # steps of up to 20 ms, in which ifpc.sim.harness writes a control period's servo controls, one per
+            # step, and steps the period in one mj_step call
+            act.nsample, act.interp, act.delay = max(1, math.ceil(0.02 / options.timestep - 1e-9)), 0, 0.0
     for n in joint_names if torque else ():
         spec.add_actuator(name=f"motor_{n}", target=n, trntype=mujoco.mjtTrn.mjTRN_JOINT).set_to_motor()
 

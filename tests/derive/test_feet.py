@@ -14,7 +14,7 @@ from ifpc import bundled
 from ifpc.cli import main
 from ifpc.derive.config import load_config
 from ifpc.derive.model import build_tree
-from ifpc.derive.sole import mirrored, sole_from_geometry
+from ifpc.derive.sole import sole_from_geometry
 from ifpc.manifest import Manifest
 from ifpc.runtime import load
 from ifpc.verify.checks import verify_folder
@@ -58,7 +58,7 @@ def test_no_geometry_no_sole(tmp_path):
 
 def test_mirrored_sole():
     s = load_config(bundled.config_path("hrp2_sagittal")).sole
-    m = mirrored(s)
+    m = s.mirrored()
     assert (m.x_front, m.x_back, m.y_left, m.y_right) == (s.x_front, s.x_back, -s.y_right, -s.y_left)
 
 
@@ -94,7 +94,7 @@ def test_offsets_and_geometric_soles_verify(tmp_path):
     assert main(["derive", str(cfg_path), "--out", str(tmp_path / "gen")]) == 0
     m = Manifest.load(tmp_path / "gen")
     geo, _ = sole_from_geometry(load_config(cfg_path))
-    assert m.robot.sole == geo and m.robot.second_foot == "left_foot" and m.robot.second_sole == mirrored(geo)
+    assert m.robot.sole == geo and m.robot.second_foot == "left_foot" and m.robot.second_sole == geo.mirrored()
     assert m.robot.extremity("right_hand").offset == (0.01, -0.02, 0.15)
     header = (tmp_path / "gen" / "include" / "talos_rf.h").read_text()
     assert "#define TALOS_RF_SECOND_FOOT 2" in header and "collision geometry of the support link" in header

@@ -222,6 +222,69 @@ def test_servo_targets_are_continuous():
             assert np.allclose(a0, dd, atol=1e-9)
 
 
+def _servo_run(world, theta0, interp, history, pushes=None):
+    """Angle-mode servo stepping over 60 ticks of varying references (consistent, without rates, and jumps):
+    (the state and servo controls after each tick, the harness)."""
+    h = Harness(world, servo_interp=interp, ctrl_history=history)
+    h.reset(theta0)
+    h.pushes = pushes
+    th, dth, rows = theta0.copy(), np.zeros(world.nj), []
+    for k in range(60):
+        dth = dth + h.control_dt * 3.0 * np.sin(0.2 * k + np.arange(world.nj))
+        th = th + h.control_dt * dth
+        h.command(th + (0.002 if k % 25 == 10 else 0.0), None if k % 7 == 3 else dth)
+        h.advance()
+        d = world.data
+        rows.append(np.concatenate([[d.time], d.qpos, d.qvel, d.ctrl, d.actuator_force]))
+    return np.array(rows), h
+
+
+@pytest.mark.parametrize("interp", ["accel", "hermite", "linear", "hold"])
+def test_history_stepping_is_the_per_step_stepping(robot, interp):
+    """Angle mode steps a control period in one mj_step call, the servo controls of its physics steps
+    in the actuators' history buffers: the same trajectory, to the bit, as writing ctrl before each step."""
+    name, config, gen, world, theta0 = robot
+    fast, h = _servo_run(world, theta0, interp, history=True)
+    assert h._history is not None
+    slow, h_slow = _servo_run(world, theta0, interp, history=False)
+    assert h_slow._history is None
+    assert np.array_equal(fast, slow)
+    # the delay is on only while the harness steps: ctrl (the last step's control) drives the servos otherwise
+    assert not np.any(world.model.actuator_delay)
+
+
+def test_history_stepping_with_pushes(robot):
+    name, config, gen, world, theta0 = robot
+    from ifpc.sim.faults import Push, PushSchedule
+
+    def pushes():
+        return PushSchedule([Push((30.0, 0.0, 0.0), t=0.05, duration=0.1)], world.base_body, t0=0.0,
+                            timestep=world.model.opt.timestep)
+    fast, _ = _servo_run(world, theta0, "accel", history=True, pushes=pushes())
+    slow, _ = _servo_run(world, theta0, "accel", history=False, pushes=pushes())
+    assert np.array_equal(fast, slow)
+
+
+def test_one_mj_step_call_per_period(robot, monkeypatch):
+    """No Python between the physics steps: one mj_step(model, data, nstep=substeps) per control period; the
+    world's theta servos have a history buffer of at least a period's steps, the locked joints' servos none."""
+    name, config, gen, world, theta0 = robot
+    m = world.model
+    assert np.all(m.actuator_history[world.theta_act, 0] >= 10) and np.all(m.actuator_history[world.theta_act, 1] == 0)
+    assert np.all(m.actuator_historyadr[world.locked_act] < 0) and not np.any(m.actuator_delay)
+    import ifpc.sim.harness as harness_module
+    calls = []
+    step = mujoco.mj_step
+
+    def counting(model, data, nstep=1):
+        calls.append(nstep)
+        step(model, data, nstep)
+    monkeypatch.setattr(harness_module.mujoco, "mj_step", counting)
+    h, log = _hold(world, theta0, 0.05)
+    assert calls == [h.substeps] * 10 and h.substeps == 10
+    assert np.allclose(world.data.ctrl[world.theta_act], theta0, atol=1e-12)
+
+
 def test_log_csv_round_trip(tmp_path, read_log):
     log = Log()
     log.add({"t": 0.0, "a": 1.5, "status": "OK", "fell": False})

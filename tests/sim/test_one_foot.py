@@ -38,6 +38,23 @@ frame = "gripper_left_base_link"
 """
 
 
+#: Unitree G1: its ankle roll joints (+-0.26 rad) cannot carry the CoM over one sole with the base level
+G1 = """\
+name = "g1_rf"
+model = "{model}"
+support_frame = "right_ankle_roll_link"
+support_offset = [0.0, 0.0, -0.035]
+base_frame = "pelvis"
+planar = false
+second_foot = "left_foot"
+
+[[extremity]]
+name = "left_foot"
+frame = "left_ankle_roll_link"
+offset = [0.0, 0.0, -0.035]
+"""
+
+
 @pytest.fixture(scope="module")
 def minimal_config(tmp_path_factory):
     path = tmp_path_factory.mktemp("robot") / "robot.toml"
@@ -68,6 +85,34 @@ def test_one_foot_on_a_config_the_test_writes(tmp_path, capsys, minimal_config, 
     assert any("leg length" in c for c in m["planner_choices"])  # the motion was scaled to this robot
     if mode == "torque":
         assert m["tau_sat_ticks"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["angle", "torque"])
+def test_one_foot_on_the_legs_only_alexander(tmp_path, capsys, mode):
+    """No hands to circle; L_G from the kinematic plan (with L_G = 0 its pelvis rolls a hip past its limit)."""
+    rc, err, m = _run(tmp_path, capsys, "one-foot", "--robot", "alexander", "--duration", "3.5", "--mode", mode)
+    assert rc == 0 and all(_passed(m).values()), (err, m and m["checks"])
+    assert any(c.startswith("no hand circles") for c in m["planner_choices"])
+    assert any(c.startswith("L_G from a kinematic plan") for c in m["planner_choices"])
+
+
+def test_a_robot_whose_legs_cannot_carry_the_com_is_one_line(tmp_path, capsys):
+    cfg = tmp_path / "g1.toml"
+    cfg.write_text(G1.format(model=erd_share_dir() / "g1_description/urdf/g1_29dof_rev_1_0.urdf"))
+    rc, err, m = _run(tmp_path, capsys, "one-foot", "--robot", cfg)
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert "ifpc: robot g1_rf: scenario 'one-foot': the kinematic plan of the motion takes " in err
+    assert "ankle_roll_joint" in err and "past its limit" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_posture_beyond_the_effort_limits_is_one_line(tmp_path, capsys):
+    rc, err, m = _run(tmp_path, capsys, "one-foot", "--robot", "simple_humanoid")
+    assert rc == 2 and err.strip() == (
+        "ifpc: robot simple_humanoid_rf cannot hold its posture for scenario 'one-foot': joint WAIST_P needs "
+        "-79.6 N m at rest, beyond its effort limit [-30, 30] N m (model file <limit effort>); nothing simulated")
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.slow

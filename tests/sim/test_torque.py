@@ -19,7 +19,7 @@ from ifpc.runtime.controller import Controller, Phase
 from ifpc.sim.harness import Command, Harness
 from ifpc.sim.mjcheck import build_model
 from ifpc.sim.mjmodel import frame_pose
-from ifpc.sim.torque import joint_torques, second_foot_jacobian, share_wrench, torque_command, transport
+from ifpc.sim.torque import joint_torques, share_wrench, torque_command, transport
 from ifpc.sim.world import WorldOptions, build_world
 
 pytestmark = pytest.mark.sim
@@ -161,7 +161,7 @@ def _jac(m, d, frame):
     return np.vstack([jp, jr])
 
 
-def test_second_foot_jacobian_is_mujocos(talos):
+def test_extremity_in_s_is_mujocos(talos):
     """J_LF against MuJoCo's Jacobian of left_sole_link with S held: J_L N, N = [-J_R,base^-1 J_R,theta ; I]."""
     config, model, theta0 = talos
     m, d = _held(config, model, theta0)
@@ -170,7 +170,7 @@ def test_second_foot_jacobian_is_mujocos(talos):
     N = np.zeros((m.nv, model.nj))
     N[:6] = -np.linalg.solve(J_r[:, :6], J_r[:, dofs])
     N[dofs, np.arange(model.nj)] = 1.0
-    T, J = second_foot_jacobian(model, theta0)
+    T, J = model.extremity_in_s("left_foot", theta0)
     R, p = frame_pose(m, d, FEET[1])
     assert np.abs(T[:3, :3] - R).max() < 1e-12 and np.abs(T[:3, 3] - p).max() < 1e-12
     assert np.abs(J - J_l @ N).max() < 1e-12
@@ -182,7 +182,7 @@ def test_static_double_support_torques_are_mujocos(talos, which):
     qfrc_bias = qfrc_actuator + J_R^T F_R + J_L^T F_L, F_R from the base rows, tau from the joint rows."""
     config, model, theta0 = talos
     m, d = _held(config, model, theta0)
-    T, J = second_foot_jacobian(model, theta0)
+    T, J = model.extremity_in_s("left_foot", theta0)
     Q = model.g2(theta0)  # static: the ground wrench balances gravity (eq. 15)
     F_l = (share_wrench(Q, (config.sole, SOLE_L), T).lf if which == "shared"
            else np.array([12.0, -30.0, 350.0, 4.0, -7.0, 1.5]))
@@ -245,7 +245,7 @@ def test_harness_counts_saturation_and_needs_tau(talos, torque_world):
     with pytest.raises(ValueError, match="no tau"):
         h.run(lambda t, s: Command(theta0), 0.005)
     h.reset(theta0)
-    T, J = second_foot_jacobian(model, theta0)
+    T, J = model.extremity_in_s("left_foot", theta0)
     tau = joint_torques(model.gravity(theta0), J, share_wrench(model.g2(theta0), (SOLE_R, SOLE_L), T).lf)
     tau[j] = 2.0 * w.effort[j, 1]
     log = h.run(lambda t, s: Command(theta0, np.zeros(w.nj), tau=tau), 0.005)
