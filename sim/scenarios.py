@@ -560,6 +560,10 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
             rec = trial.recorder
             extra_notes.append(f"[video.mp4](video.mp4): {rec.frames} frames at {rec.fps} fps, offscreen "
                                f"(MuJoCo renderer), side view following the CoM; {LEGEND}.")
+        if not config.posture:  # solved by ifpc derive: shown as the table to paste
+            table = "; ".join(f"{n} = {v:.6f}" for n, v in zip(model.joint_names, sc.theta0))
+            extra_notes.append(f"{config.path.name} has no [posture]: the standing posture was solved (ifpc derive "
+                               f"prints it as a [posture] table to paste): {table}.")
         write_report(outp, title=f"ifpc sim {name} ({model.name})", description=_description(sc, spec, T, world, metrics.get("t_fall")),
                      metrics=metrics, figures=figures, notes=notes(spec, metrics) + extra_notes, checks=checks,
                      faults=trial.faults.lines())

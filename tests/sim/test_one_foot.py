@@ -74,9 +74,10 @@ def _passed(m) -> dict[str, bool]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", ["angle", "torque"])
-def test_one_foot_on_a_config_the_test_writes(tmp_path, capsys, minimal_config, mode):
-    rc, err, m = _run(tmp_path, capsys, "one-foot", "--robot", minimal_config, "--duration", "3.5", "--mode", mode)
+@pytest.mark.parametrize("mode, duration", [("angle", "18"), ("torque", "3.5")])
+def test_one_foot_on_a_config_the_test_writes(tmp_path, capsys, minimal_config, mode, duration):
+    """The whole scenario in angle mode (CoM ellipse and hand circles included), its start in torque mode."""
+    rc, err, m = _run(tmp_path, capsys, "one-foot", "--robot", minimal_config, "--duration", duration, "--mode", mode)
     assert rc == 0, (err, m and m["checks"])
     assert not m["fell"] and m["mode"] == mode
     assert m["foot_tilt_max_deg"]["value"] < 1.0
