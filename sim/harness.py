@@ -205,6 +205,7 @@ class Harness:
         self._tau = np.zeros(world.nj)  # torque mode: the motor torques of this period
         # angle mode: the ends of the physics steps of a period (a column: one row per step), then the period's end
         self._taus = np.append(ts * np.arange(1, self.substeps + 1), self.control_dt).reshape(-1, 1)
+        self._taus_factors = None
         self._end = None            # (position, velocity) servo targets at the end of the current period
         self._ctrl = None           # (substeps, nj) servo controls of the current period's physics steps
         self._history = None if self.torque or not ctrl_history else _CtrlHistory.of(world, self.substeps)
@@ -330,15 +331,29 @@ class Harness:
             a = (v1 - vs) / h
             end = p1 - 0.5 * h * v1
             corr = end - (ps + vs * h + 0.5 * a * h * h)
-            s = tau / h
-            return (ps + vs * tau + 0.5 * a * tau * tau + corr * (3 * s * s - 2 * s**3),
-                    vs + a * tau + corr * (6 * s - 6 * s * s) / h)
-        s = tau / h
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
-        d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+            smooth, dsmooth = self._factors(tau)
+            return (ps + vs * tau + 0.5 * a * tau * tau + corr * smooth,
+                    vs + a * tau + corr * dsmooth / h)
+        h00, h10, h01, h11, d00, d10, d01, d11 = self._factors(tau)
         pos = h00 * p0 + h10 * h * v0 + h01 * p1 + h11 * h * v1
         vel = (d00 * p0 + d01 * p1) / h + d10 * v0 + d11 * v1
         return pos, vel
+
+    def _factors(self, tau) -> tuple:
+        """The factors of the accel or hermite interpolation that depend on ``tau`` only (kept for the
+        period's step times, evaluated every tick)."""
+        cached = self._taus_factors
+        if tau is self._taus and cached is not None and cached[0] == self.servo_interp:
+            return cached[1]
+        s = tau / self.control_dt
+        if self.servo_interp == "accel":  # smoothstep 3 s^2 - 2 s^3 and its derivative in s
+            f = (3 * s * s - 2 * s**3, 6 * s - 6 * s * s)
+        else:  # cubic Hermite basis and its derivatives in s
+            f = (2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2,
+                 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s)
+        if tau is self._taus:
+            self._taus_factors = (self.servo_interp, f)
+        return f
 
     def saturation(self, theta_ref, dtheta_ref, tau) -> tuple[int, float]:
         """Torque mode: (joints whose total actuator torque at the current state, ``tau`` plus the PD on the
