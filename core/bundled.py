@@ -13,6 +13,8 @@ import re
 import tomllib
 from pathlib import Path
 
+from .manifest import SECOND_SUFFIX
+
 _HERE = Path(__file__).resolve().parent
 
 
@@ -66,11 +68,16 @@ def config_path(spec) -> Path:
 
 
 def generated_folder(spec) -> Path:
-    """A generated folder: the bundled one of robot `spec` (robots/ name or config name) if `spec` is
-    a bare name that is not a folder here, else the path."""
+    """A generated folder: the bundled one of robot `spec` (robots/ name or config name; with the suffix
+    "_second": its folder rooted at the second foot) if `spec` is a bare name that is not a folder here,
+    else the path."""
     path = Path(spec)
-    if not path.exists() and _NAME.match(str(spec)) and (hit := _lookup(str(spec))) is not None:
-        return data_root() / "generated" / hit[0]
+    if not path.exists() and _NAME.match(str(spec)):
+        if (hit := _lookup(str(spec))) is not None:
+            return data_root() / "generated" / hit[0]
+        first, second = str(spec).removesuffix(SECOND_SUFFIX), str(spec).endswith(SECOND_SUFFIX)
+        if second and (hit := _lookup(first)) is not None:  # the folder rooted at the robot's second foot
+            return data_root() / "generated" / (hit[0] + SECOND_SUFFIX)
     return path
 
 

@@ -4,6 +4,7 @@
     ifpc verify FOLDER [--states N] [--seed N] [--tol X] [--no-mujoco]
     ifpc check-motion SCENARIO [--robot CONFIG | --folder FOLDER] [--mu 1.0] [--scale 1.0] [--dt 0.005] [--csv margins.csv]
     ifpc sim SCENARIO --out DIR [--robot CONFIG | --folder FOLDER] [--mode angle|torque] [--duration S] [--video] [--mu 1.0] [--scale 1.0]
+             [--steps N] [--step-length M] [--step-time S]   (walk, talos-walk)
              [--push FX,FY,FZ@T[:D]]... [--mass-error F] [--com-error DX] [--delay K] [--noise SIGMA] [--seed N]
     ifpc robustness SCENARIO --out DIR [--quick] [--workers N | --scheduler tcp://host:port]
 
@@ -83,31 +84,39 @@ def _derive_command(args) -> str:
 
 # -- derive ----------------------------------------------------------------------------
 def cmd_derive(args) -> int:
+    """Derive a config's folders: the one rooted at its support foot and, with a second_foot, the one
+    rooted at the second foot (`<out>_second`); --check compares both with what is on disk."""
     from .derive.codegen import diff_folder, write_folder
-    from .derive.pipeline import derive
+    from .derive.pipeline import derive_all, second_dest
 
     t0 = time.perf_counter()
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        return _fail(f"--out {args.out}: exists and is not a folder")
-    res = derive(bundled.config_path(args.config), out=args.out, backend=args.backend, real=args.real, latex=args.latex)
-    dest, files = res.dest, res.files
+    if args.out is not None:
+        for out in (args.out, second_dest(args.out)):
+            if out.exists() and not out.is_dir():
+                return _fail(f"--out {out}: exists and is not a folder")
+    results = derive_all(bundled.config_path(args.config), out=args.out, backend=args.backend, real=args.real, latex=args.latex)
+    res = results[0]
     if args.check:
-        diff = diff_folder(files, dest)
-        if res.latex is not None:
-            path, text = res.latex
-            if not path.is_file():
-                diff.append(f"missing file: {path}")
-            elif path.read_text(encoding="utf-8") != text:
-                diff.extend(difflib.unified_diff(path.read_text(encoding="utf-8").splitlines(), text.splitlines(),
-                                                 fromfile=f"{path} (on disk)", tofile=f"{path} (regenerated)", lineterm="", n=2))
-        if diff:
-            print("\n".join(diff))
-            print(f"ifpc: {dest} is out of date ({len(diff)} diff lines); regenerate with `{_derive_command(args)}`",
-                  file=sys.stderr)
-            return 1
-        print(f"{dest}: up to date ({len(files)} files, {time.perf_counter() - t0:.1f} s)")
-        return 0
-    write_folder(files, dest)
+        stale = 0
+        for r in results:
+            diff = diff_folder(r.files, r.dest)
+            if r.latex is not None:
+                path, text = r.latex
+                if not path.is_file():
+                    diff.append(f"missing file: {path}")
+                elif path.read_text(encoding="utf-8") != text:
+                    diff.extend(difflib.unified_diff(path.read_text(encoding="utf-8").splitlines(), text.splitlines(),
+                                                     fromfile=f"{path} (on disk)", tofile=f"{path} (regenerated)", lineterm="", n=2))
+            if diff:
+                stale += 1
+                print("\n".join(diff))
+                print(f"ifpc: {r.dest} is out of date ({len(diff)} diff lines); regenerate with `{_derive_command(args)}`",
+                      file=sys.stderr)
+            else:
+                print(f"{r.dest}: up to date ({len(r.files)} files, {time.perf_counter() - t0:.1f} s)")
+        return 1 if stale else 0
+    for r in results:
+        write_folder(r.files, r.dest)
     stance = res.tree.stance
     if stance.posture_solved:
         print(f"no [posture] in {res.config.path.name}: solved the standing posture (ifpc.derive.posture); to keep or edit it, add")
@@ -122,9 +131,12 @@ def cmd_derive(args) -> int:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
         print(f"wrote {path} (closed-form D21, vC2, g2)")
-    ops = Manifest.load(dest).ops()
-    print(f"wrote {dest} ({len(files)} files) in {time.perf_counter() - t0:.1f} s; "
-          f"ops: d21 {ops['d21']}, mass_matrix {ops['mass_matrix']}, terms {ops['terms']}")
+    elapsed = time.perf_counter() - t0
+    for r in results:
+        ops = Manifest.load(r.dest).ops()
+        rooted = "" if len(results) == 1 else f", rooted at {r.config.support_frame}"
+        print(f"wrote {r.dest} ({len(r.files)} files{rooted}) in {elapsed:.1f} s; "
+              f"ops: d21 {ops['d21']}, mass_matrix {ops['mass_matrix']}, terms {ops['terms']}")
     return 0
 
 
@@ -227,14 +239,27 @@ def cmd_sim(args) -> int:
     from .sim.faults import Faults
     from .sim.scenarios import ScenarioError, run_scenario
     from .sim.video import VideoUnavailable
+    from .sim.walk import run_walk
 
+    if args.scenario not in registry.names():
+        return _fail(f"unknown scenario '{args.scenario}' (valid: {', '.join(registry.names())})")
+    walk = {k: getattr(args, k) for k in ("steps", "step_length", "step_time") if getattr(args, k) is not None}
     faults = Faults(pushes=tuple(args.push), mass_error=args.mass_error, com_error=args.com_error,
                     delay=args.delay, noise=args.noise, seed=args.seed)
+    folder = None if args.folder is None else bundled.generated_folder(args.folder)
+    kind = registry.get(args.scenario).kind
     try:
-        res = run_scenario(args.scenario, args.out, duration=args.duration, robot=args.robot,
-                           folder=None if args.folder is None else bundled.generated_folder(args.folder), mu=args.mu,
-                           scale=args.scale, video=args.video, progress=not args.quiet, settle=args.settle,
-                           faults=faults, mode=args.mode)
+        if kind == "walk":
+            if args.mode != "angle" or args.video or faults.sensing or faults.pushes or args.mass_error or args.com_error:
+                raise ScenarioError(f"scenario '{args.scenario}' runs in angle mode, without --video or faults")
+            res = run_walk(args.scenario, args.out, robot=args.robot, folder=folder, duration=args.duration,
+                           progress=not args.quiet, mu=args.mu, settle=args.settle, **walk)
+        elif walk:
+            raise ScenarioError(f"--{next(iter(walk)).replace('_', '-')} is for a walk; scenario '{args.scenario}' is not one")
+        else:
+            res = run_scenario(args.scenario, args.out, duration=args.duration, robot=args.robot, folder=folder,
+                               mu=args.mu, scale=args.scale, video=args.video, progress=not args.quiet,
+                               settle=args.settle, faults=faults, mode=args.mode)
     except (ScenarioError, VideoUnavailable, FileNotFoundError, BuildError) as exc:
         return _fail(str(exc).splitlines()[0])
     return 0 if all(ok for _, ok, _ in res.checks) else 1
@@ -292,8 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("derive", help="derive the model terms of a robot config and emit C99")
     d.add_argument("config", help=f"robot config (TOML), or a bundled robot ({', '.join(bundled.names())})")
-    d.add_argument("--out", type=Path, default=None, help="output folder (default: generated/<name>/, generated/<name>_sympy/ with --backend sympy)")
-    d.add_argument("--check", action="store_true", help="do not write: fail with a diff if the folder is not what would be generated")
+    d.add_argument("--out", type=Path, default=None, help="output folder (default: generated/<name>/, generated/<name>_sympy/ with --backend sympy); "
+                                                           "a config with second_foot also writes <folder>_second, the model rooted at the second foot")
+    d.add_argument("--check", action="store_true", help="do not write: fail with a diff if a folder is not what would be generated")
     d.add_argument("--backend", choices=("casadi", "sympy"), default="casadi", help="derivation: CasADi spatial recursions (default) or SymPy Euler-Lagrange (planar only)")
     d.add_argument("--real", choices=("double", "float"), default="double", help="C floating-point type")
     d.add_argument("--latex", type=Path, default=None, metavar="PATH",
@@ -345,6 +371,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--mode", choices=("angle", "torque"), default="angle",
                    help="angle: joint references to stiff position servos (default); torque: eq. 13's torques to motors with a low-gain joint PD")
     s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    w = s.add_argument_group("walk", "scenarios of kind walk (walk, talos-walk)")
+    w.add_argument("--steps", type=_number(int, low=1, high=1000), default=None, metavar="N", help="number of steps (default 10)")
+    w.add_argument("--step-length", type=_number(low=0, high=1, unit=" m"), default=None, metavar="M", help="forward distance between consecutive footprints, m (default 0.15)")
+    w.add_argument("--step-time", type=_number(low=0, high=10, low_open=True, unit=" s"), default=None, metavar="S", help="single-support time, s (default 0.8)")
     f = s.add_argument_group("faults", "injected into the simulated robot; the controller's generated model is unchanged")
     f.add_argument("--push", type=_push, action="append", default=[], metavar="FX,FY,FZ@T[:D]",
                    help="a force FX,FY,FZ in N (world axes) on the base body from t = T s for D s (default 0.1); "

@@ -101,3 +101,8 @@ def zmp_from_wrench(Q6) -> np.ndarray:
 def so3_log(R) -> np.ndarray:
     """w (3,) with R = exp([w]x): Pinocchio's log3, robust near pi."""
     return np.asarray(pin.log3(np.asarray(R, dtype=float)), dtype=float).reshape(3)
+
+
+def so3_exp(w) -> np.ndarray:
+    """The rotation exp([w]x) of a rotation vector w (3,), rad (Pinocchio's exp3, the inverse of so3_log)."""
+    return np.asarray(pin.exp3(np.asarray(w, dtype=float).reshape(3)), dtype=float)

@@ -18,6 +18,10 @@ SCHEMA = 2
 """Version of the layout below; a reader refuses any other."""
 
 REALS = ("double", "float")
+SUPPORTS = ("first", "second")
+SECOND_SUFFIX = "_second"
+"""A config with second_foot gives two folders: `<folder>` rooted at its support foot and
+`<folder>_second` rooted at the second foot (docs/conventions.md, "The two supports")."""
 
 
 class ManifestError(ValueError):
@@ -53,6 +57,8 @@ class Robot:
     extremities: tuple[Extremity, ...]
     second_foot: str | None = None  # the extremity that is the other foot
     second_sole: Sole | None = None
+    support: str = "first"          # the support the tree is rooted at: "first" (config support_frame) or "second" (second_foot)
+    other: str | None = None        # the prefix of the folder rooted at the other support (None without second_foot)
 
     @property
     def ne(self) -> int:
@@ -144,7 +150,11 @@ class Manifest:
                                   for e in r["extremities"]),
                 second_foot=r["second_foot"],
                 second_sole=None if r["second_sole"] is None else Sole(**r["second_sole"]),
+                support=r.get("support", "first"),   # absent in folders written before the second support
+                other=r.get("other"),
             )
+            if robot.support not in SUPPORTS:
+                raise ManifestError(f"{where}: robot.support {robot.support!r}, expected one of {', '.join(SUPPORTS)}")
             functions, terms = [], None
             for f in doc["functions"]:
                 if f["name"] == "terms":
@@ -189,6 +199,8 @@ class Manifest:
                 "sole": None if r.sole is None else r.sole.as_dict(),
                 "second_foot": r.second_foot,
                 "second_sole": None if r.second_sole is None else r.second_sole.as_dict(),
+                "support": r.support,
+                "other": r.other,
                 "extremities": [{"name": e.name, "frame": e.frame, "joints": list(e.joints), "offset": list(e.offset)}
                                 for e in r.extremities],
             },
@@ -211,6 +223,20 @@ class Manifest:
         if self.folder is None:
             raise ManifestError("manifest not loaded from a folder: no config path")
         return (self.folder / self.config_file).resolve()
+
+    @property
+    def other_folder(self) -> Path | None:
+        """The folder rooted at the other support, beside this one (`<folder>_second` for the first
+        support, the folder without `_second` for the second); None without a second foot (or for a
+        second-support folder written elsewhere than beside its first)."""
+        if self.robot.other is None:
+            return None
+        if self.folder is None:
+            raise ManifestError("manifest not loaded from a folder: no other folder")
+        name = self.folder.name
+        if self.robot.support == "first":
+            return self.folder.with_name(name + SECOND_SUFFIX)
+        return self.folder.with_name(name[: -len(SECOND_SUFFIX)]) if name.endswith(SECOND_SUFFIX) else None
 
     def function(self, name: str) -> Function:
         for f in self.functions:

@@ -2,7 +2,7 @@
 
 A scenario file holds everything a scenario is, as data:
 
-* top level: ``name``, ``robot`` (the bundled robot it runs on, ``""`` for one that needs
+* top level: ``name``, ``kind`` (``"motion"``, the default, or ``"walk"``), ``robot`` (the bundled robot it runs on, ``""`` for one that needs
   ``--robot``), ``planar``, ``duration`` and ``dt`` (s), ``summary`` (a few words for the
   description; empty: the robot's name), and optionally ``extends`` (the name of a scenario whose tables this one
   overrides: tables merge key by key, arrays and values replace);
@@ -14,6 +14,9 @@ A scenario file holds everything a scenario is, as data:
   CoM blends over the support sole centre), ``[motion.com_ellipse]`` (x, z, period, t0, ramp_in,
   t_stop, ramp_out), ``[motion.hands]`` (radius, period, t0, lowest_at_start, optional
   plan_posture = [t0, t1]) and ``[motion.swing]`` (lift, t0, t1: the second foot rises in S);
+* ``[motion]`` of a walk (built by :func:`ifpc.runtime.walking.walk`, run by :mod:`ifpc.sim.walk`):
+  ``steps``, ``step_length`` (m), ``step_time`` (single support, s), ``double_time`` (s), ``lift`` (m)
+  and ``rest`` (the initial and final double support, s);
 * ``[sim]`` (read by :mod:`ifpc.sim.scenarios`): ``settle`` (s), ``marks`` ([[t, label]]),
   ``windows`` ([[label, t0, t1]]) and ``[sim.servo]`` (bandwidth_hz, damping_ratio, and either
   ``armature`` ([[joint glob, kg m^2]]) or ``armature_rule`` (the coefficient of the rule in
@@ -43,9 +46,12 @@ from ifpc import bundled
 __all__ = ["Check", "ScenarioDef", "RegistryError", "names", "robots", "get", "lookup", "fill", "leg_length", "folder"]
 
 _OPS = {"<": operator.lt, "<=": operator.le, ">=": operator.ge, ">": operator.gt}
-_TOP = {"name", "robot", "planar", "duration", "dt", "summary", "extends", "motion", "sim", "checks", "notes"}
+_TOP = {"name", "kind", "robot", "planar", "duration", "dt", "summary", "extends", "motion", "sim", "checks", "notes"}
+#: the scenario kinds: a motion on one support foot (ifpc.runtime.planning) or a walk (ifpc.runtime.walking)
+KINDS = ("motion", "walk")
 _MOTION = {"phases", "steady", "scale", "reference_leg_length", "zmp_margin", "halvings", "com_to_support",
            "com_ellipse", "hands", "swing", "angular_momentum"}
+_WALK = {"steps", "step_length", "step_time", "double_time", "lift", "rest"}
 _ELLIPSE = {"x", "z", "period", "t0", "ramp_in", "t_stop", "ramp_out"}
 _HANDS = {"radius", "period", "t0", "lowest_at_start", "plan_posture"}
 _SWING = {"lift", "t0", "t1"}
@@ -91,6 +97,7 @@ class ScenarioDef:
     """A scenario file, merged with the one it extends."""
 
     name: str
+    kind: str
     robot: str
     planar: bool
     duration: float
@@ -147,9 +154,9 @@ def names() -> list[str]:
     return list(_files())
 
 
-def robots() -> dict[str, str]:
-    """scenario name -> the bundled robot it runs on, for every scenario that names one."""
-    return {n: get(n).robot for n in names() if get(n).robot}
+def robots(kind: str = "motion") -> dict[str, str]:
+    """scenario name -> the bundled robot it runs on, for every scenario of `kind` that names one."""
+    return {n: get(n).robot for n in names() if get(n).robot and get(n).kind == kind}
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -199,7 +206,14 @@ def get(name: str) -> ScenarioDef:
     data = _raw(name)
     path = _files()[name]
     _keys(path, "", data, _TOP)
-    motion = _keys(path, "motion", data.get("motion", {}), _MOTION)
+    kind = data.get("kind", "motion")
+    if kind not in KINDS:
+        raise RegistryError(f"{path}: kind: must be one of {', '.join(KINDS)}, got {kind!r}")
+    motion = _keys(path, "motion", data.get("motion", {}), _WALK if kind == "walk" else _MOTION)
+    if kind == "walk":
+        missing = sorted(_WALK - set(motion))
+        if missing:
+            raise RegistryError(f"{path}: motion.{missing[0]}: missing")
     for key, allowed in (("com_ellipse", _ELLIPSE), ("hands", _HANDS), ("swing", _SWING)):
         if key in motion:
             _keys(path, f"motion.{key}", motion[key], allowed)
@@ -215,7 +229,7 @@ def get(name: str) -> ScenarioDef:
         if key not in data:
             raise RegistryError(f"{path}: {key}: missing")
     checks = tuple(_check(path, k, c) for k, c in enumerate(data.get("checks", [])))
-    return ScenarioDef(name=data["name"], robot=data.get("robot", ""), planar=bool(data["planar"]),
+    return ScenarioDef(name=data["name"], kind=kind, robot=data.get("robot", ""), planar=bool(data["planar"]),
                        duration=float(data["duration"]), dt=float(data["dt"]), summary=data.get("summary", ""),
                        motion=motion, sim=sim, checks=checks, notes=tuple(str(n) for n in data.get("notes", ())),
                        path=path)

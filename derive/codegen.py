@@ -82,6 +82,8 @@ class Generator:
             "model_sha256": config.model_sha256,
             "tools": tool_versions(),
         }
+        if config.support != "first":   # the folder rooted at the second foot (the first support's spec has no such key)
+            self.spec["support"] = config.support
         self.spec_hash = hashlib.sha256(json.dumps(self.spec, sort_keys=True).encode()).hexdigest()[:16]
 
     # -- C spelling --------------------------------------------------------------
@@ -164,13 +166,13 @@ class Generator:
             ("JOINT_NAMES", _c_array(tree.joint_names, lambda s: json.dumps(s)), "Joint names in theta order, as in the model file."),
             ("THETA_MIN", _c_array([j.lower for j in tree.joints], self.num), "Lower joint limits, rad or m."),
             ("THETA_MAX", _c_array([j.upper for j in tree.joints], self.num), "Upper joint limits, rad or m."),
-            ("POSTURE", _c_array(posture, self.num), "Reference posture (config [posture], 0 elsewhere), rad or m."
-             if not tree.stance.posture_solved else "Reference posture, solved standing posture (no [posture] in the config), rad or m."),
+            ("POSTURE", _c_array(posture, self.num), self._posture_doc()),
         ]
         feet = tree.stance
+        second = cfg.support == "second"
         if feet.sole is not None:
             s = feet.sole
-            src = "" if cfg.sole is not None else f" ({feet.sole_source})"
+            src = f" (the second sole of {cfg.other})" if second else "" if cfg.sole is not None else f" ({feet.sole_source})"
             d += [
                 ("SOLE_X_FRONT", self.num(s.x_front), f"Support sole front edge x_RFF in S, m (eq. 7){src}."),
                 ("SOLE_X_BACK", self.num(s.x_back), f"Support sole back edge x_RFB in S, m (eq. 7){src}."),
@@ -179,9 +181,12 @@ class Generator:
             ]
         if feet.second_foot is not None:
             s, name = feet.second_sole, feet.second_foot
-            src = "config [second_sole]" if cfg.second_sole is not None else "the support sole mirrored in y"
+            src = (f"the support sole of {cfg.other}" if second else
+                   "config [second_sole]" if cfg.second_sole is not None else "the support sole mirrored in y")
+            what = (f"the support foot of {cfg.other}, frame {tree.extremities[name].name}" if second
+                    else "config second_foot")
             d += [("SECOND_FOOT", str(list(tree.extremities).index(name)),
-                   f"Index of the extremity that is the other foot, '{name}' (config second_foot).")]
+                   f"Index of the extremity that is the other foot, '{name}' ({what}).")]
             if s is not None:
                 d += [(f"SECOND_SOLE_{k.upper()}", self.num(getattr(s, k)),
                        f"Second foot's sole {k.replace('_', ' ')} edge in its own frame, m ({src}).") for k in Sole.KEYS]
@@ -211,6 +216,13 @@ class Generator:
                                   f"{U}_{n} twice; rename the extremity")
             seen.add(n)
         return [{"name": f"{U}_{n}", "value": v, "doc": doc} for n, v, doc in d]
+
+    def _posture_doc(self) -> str:
+        if self.config.support == "second":
+            return f"Reference posture, the posture of {self.config.other} (the same whichever foot supports), rad or m."
+        if self.tree.stance.posture_solved:
+            return "Reference posture, solved standing posture (no [posture] in the config), rad or m."
+        return "Reference posture (config [posture], 0 elsewhere), rad or m."
 
     def field_decl(self, o: Output) -> str:
         """`[NT * NJ]`, or `[NE][NT * NJ]` for fields stacked per extremity."""
@@ -269,6 +281,7 @@ class Generator:
             theta_min=tuple(j.lower for j in tree.joints), theta_max=tuple(j.upper for j in tree.joints),
             posture=tuple(tree.stance.posture[j.name] for j in tree.joints), sole=tree.stance.sole,
             second_foot=tree.stance.second_foot, second_sole=tree.stance.second_sole,
+            support=cfg.support, other=cfg.other,
             extremities=tuple(manifest.Extremity(n, f.name, tuple(chain_joints(tree, n)), offset)
                               for (n, f), offset in zip(tree.extremities.items(), (e.offset for e in cfg.extremities))))
         doc = manifest.Manifest(

@@ -11,10 +11,12 @@ import math
 import re
 import sysconfig
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..conventions import Sole
+from ..manifest import Manifest, ManifestError
+from ..manifest import SECOND_SUFFIX
 
 ERD_PREFIX = "example-robot-data:"
 _C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -30,6 +32,7 @@ _TOP_KEYS = {
 }
 _REQUIRED = ("name", "model", "support_frame", "base_frame")
 _EXTREMITY_KEYS = {"name", "frame", "offset"}
+FIRST_FOOT = "first_foot"   # the extremity the config's support foot becomes in the model rooted at the second foot
 NAME_MAX = 32    # robot and extremity names: they prefix C identifiers (C99 guarantees 31 significant external characters)
 TEXT_MAX = 128   # model names printed in C comments and strings
 _SOLE_KEYS = Sole.KEYS
@@ -68,11 +71,65 @@ class RobotConfig:
     text: str = ""
     second_foot: str | None = None    # the extremity that is the other foot (double support, walking)
     second_sole: Sole | None = None   # [second_sole]; None: the support sole mirrored in y
+    support: str = "first"            # "first": rooted at support_frame, as the file says; "second": rooted_at_second_foot()
 
     @property
     def model_sha256(self) -> str:
         """sha256 of the model file's bytes."""
         return hashlib.sha256(self.model_path.read_bytes()).hexdigest()
+
+    @property
+    def other(self) -> str | None:
+        """The C prefix of the model rooted at the other support: `<name>_second` for the first
+        support, `<name>` for the second one, None without second_foot."""
+        if self.support == "second":
+            return self.name[: -len(SECOND_SUFFIX)]
+        return None if self.second_foot is None else self.name + SECOND_SUFFIX
+
+    def rooted_at_second_foot(self, *, sole: Sole | None = None, second_sole: Sole | None = None,
+                              posture: dict[str, float] | None = None) -> RobotConfig:
+        """The same robot standing on its second foot: the config of the model rooted at the second
+        foot (walking exchanges the supports), used by `ifpc derive` and by `ifpc verify`.
+
+        * name `<name>_second`;
+        * support frame: the second foot's frame, support offset: that extremity's offset;
+        * extremities: the config's, in their order, the second foot's place taken by the config's
+          support foot as extremity `first_foot` (frame support_frame, offset support_offset);
+          second_foot = "first_foot";
+        * sole and second sole exchanged: `sole`, `second_sole` are the FIRST support's resolved
+          soles (its folder's sole and second sole; default the config's [sole], [second_sole], the
+          latter else [sole] mirrored in y);
+        * `posture`: the first support's posture by joint name (its folder's, solved or not; default
+          the config's [posture]), kept as is: the same posture whichever foot is the support;
+        * base frame, locked joints, planar, the config text: unchanged.
+
+        Raises ConfigError if the config has no second_foot, is already rooted at it, has another
+        extremity whose C name is first_foot's, or a name too long for the suffix.
+        """
+        where = str(self.path)
+        if self.support != "first":
+            raise ConfigError(f"{where}: '{self.name}' is already rooted at the second foot")
+        if self.second_foot is None:
+            raise ConfigError(f"{where}: key 'second_foot': missing (no second foot to root the model at)")
+        name = self.name + SECOND_SUFFIX
+        if len(name) > NAME_MAX:
+            raise ConfigError(f"{where}: key 'name': '{self.name}' has {len(self.name)} characters, at most "
+                              f"{NAME_MAX - len(SECOND_SUFFIX)} with a second_foot (the model rooted at it is "
+                              f"named '{_cut(name)}')")
+        for i, e in enumerate(self.extremities):
+            if e.name != self.second_foot and e.name.upper() == FIRST_FOOT.upper():
+                raise ConfigError(f"{where}: key 'extremity[{i}].name': '{e.name}' is taken by the model rooted at "
+                                  f"the second foot (its extremity '{FIRST_FOOT}' is the support foot); rename it")
+        foot = next(e for e in self.extremities if e.name == self.second_foot)
+        first = Extremity(FIRST_FOOT, self.support_frame, self.support_offset)
+        sole = self.sole if sole is None else sole
+        if second_sole is None:
+            second_sole = self.second_sole if self.second_sole is not None else None if sole is None else sole.mirrored()
+        return replace(
+            self, name=name, support_frame=foot.frame, support_offset=foot.offset,
+            extremities=tuple(first if e.name == self.second_foot else e for e in self.extremities),
+            second_foot=FIRST_FOOT, sole=second_sole, second_sole=sole,
+            posture=dict(self.posture if posture is None else posture), support="second")
 
 
 def erd_share_dir() -> Path:
@@ -278,3 +335,31 @@ def load_config(path: str | Path) -> RobotConfig:
         second_foot=second_foot,
         second_sole=second_sole,
     )
+
+
+def folder_config(folder) -> tuple[Manifest, RobotConfig]:
+    """The manifest of a generated folder and the robot config it was derived from (unchanged since).
+
+    A folder rooted at the second foot (manifest robot.support "second") gets its config rebuilt by
+    RobotConfig.rooted_at_second_foot, with the first support's soles and posture from its manifest
+    (its second sole and sole, exchanged back, and its posture)."""
+    try:
+        manifest = Manifest.load(Path(folder))
+    except ManifestError as exc:
+        raise ConfigError(str(exc)) from None
+    cfg_path = manifest.config_path
+    if not cfg_path.is_file():
+        raise ConfigError(f"{manifest.folder / 'MANIFEST.json'}: config '{manifest.config_file}' not found next to the folder")
+    config = load_config(cfg_path)
+    if hashlib.sha256(config.text.encode()).hexdigest() != manifest.config_sha256:
+        raise ConfigError(f"{cfg_path}: changed since {folder} was generated; run `ifpc derive {cfg_path}` first")
+    if config.model_sha256 != manifest.model_sha256:
+        raise ConfigError(f"{config.model_path}: model file changed since {folder} was generated; run `ifpc derive` first")
+    r = manifest.robot
+    if r.support == "second":
+        config = config.rooted_at_second_foot(sole=r.second_sole, second_sole=r.sole,
+                                              posture=dict(zip(r.joint_names, r.posture)))
+    if config.name != r.name:
+        raise ConfigError(f"{manifest.folder / 'MANIFEST.json'}: robot '{r.name}' (rooted at the {r.support} support), "
+                          f"but its config gives '{config.name}'")
+    return manifest, config

@@ -345,8 +345,12 @@ def _check_inertia(model, jid: int, where: str) -> None:
         raise ConfigError(f"{where}: body '{label}': rotational inertia is not positive definite (eigenvalues {eig.round(12).tolist()})")
 
 
-def build_tree(config: RobotConfig) -> Tree:
-    """Parse, validate and re-root the model of `config` at its support frame."""
+def build_tree(config: RobotConfig, joint_order: tuple[str, ...] | list[str] | None = None) -> Tree:
+    """Parse, validate and re-root the model of `config` at its support frame.
+
+    theta is in the model file's depth-first order, or in `joint_order` (joint names, a permutation
+    of theta's) when given: the model rooted at the second foot takes the first one's order.
+    """
     where = str(config.path)
     mpath = str(config.model_path)
     model, file_order = reduced_pinocchio_model(config)
@@ -354,6 +358,12 @@ def build_tree(config: RobotConfig) -> Tree:
         raise ConfigError(f"{mpath}: no moving joint left after locking")
 
     theta_ids = _theta_order(model, file_order)
+    if joint_order is not None:
+        by_name = {model.names[j]: j for j in theta_ids}
+        if sorted(by_name) != sorted(joint_order):
+            raise ConfigError(f"{where}: the joints of the model rooted at '{config.support_frame}' are not "
+                              f"those of the other support's theta")
+        theta_ids = [by_name[n] for n in joint_order]
     joints = []
     kinds, axes = {}, {}
     check_c_text(config.model_path.name, where, "key 'model': file name")

@@ -163,12 +163,12 @@ def _derive_sources() -> list[Path]:
 
 def derived(config_path) -> Path:
     """The generated folder of a robot config, derived once per content: `cache_dir() / "derive" /
-    <name>-<key>`, the key a sha256 over the config's path and text, the model file, the derive code
+    <name>-<key> / <name>` (with `<name>_second` beside it for a config with second_foot), the key a sha256 over the config's path and text, the model file, the derive code
     and templates and the tool versions. Raises ifpc.derive.config.ConfigError on a bad config."""
     from importlib.metadata import version
 
     from ifpc.derive.config import load_config
-    from ifpc.derive.pipeline import derive
+    from ifpc.derive.pipeline import derive_all
 
     cfg = load_config(config_path)
     h = hashlib.sha256()
@@ -178,12 +178,14 @@ def derived(config_path) -> Path:
     for p in _derive_sources():
         h.update(p.name.encode())
         h.update(p.read_bytes())
-    dest = cache_dir() / "derive" / f"{cfg.name}-{h.hexdigest()[:24]}"
+    entry = cache_dir() / "derive" / f"{cfg.name}-{h.hexdigest()[:24]}"
 
     def make(tmp: Path) -> None:
-        for rel, data in derive(cfg.path, out=dest).files.items():  # rendered for dest, written to tmp
-            path = tmp / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data)
+        # every folder of the config (the second support's beside the first), rendered for entry, written to tmp
+        for res in derive_all(cfg.path, out=entry / cfg.name):
+            for rel, data in res.files.items():
+                path = tmp / res.dest.name / rel
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_bytes(data)
 
-    return cached(f"derive/{dest.name}", make)
+    return cached(f"derive/{entry.name}", make) / cfg.name

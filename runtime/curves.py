@@ -175,3 +175,19 @@ class Sampled(Curve):
         outside = (t < self.t0) | (t > self.t0 + (K - 1) * self.h)
         out[1:, outside] = 0.0
         return out
+
+
+@dataclass(frozen=True, eq=False)
+class Moved(Curve):
+    """`curve` seen from another frame and clock: R c(t + t0) + p (R (3, 3) rotation, p (3,)), e.g. a
+    world-frame plan expressed in the support frame of one walking segment that starts at t0."""
+
+    curve: Curve
+    t0: float
+    R: np.ndarray
+    p: np.ndarray
+
+    def derivs(self, t) -> np.ndarray:
+        d = self.curve.derivs(np.atleast_1d(np.asarray(t, dtype=float)) + self.t0) @ np.asarray(self.R, float).T
+        d[0] += np.asarray(self.p, dtype=float)
+        return d

@@ -45,9 +45,9 @@ from pathlib import Path
 import numpy as np
 
 from ifpc import bundled, registry
-from ifpc.conventions import Sole, so3_log
+from ifpc.conventions import Sole, so3_exp, so3_log
 
-from .curves import Blend, Constant, Curve, Ellipse, Sampled
+from .curves import Blend, Constant, Curve, Ellipse, Sampled, smoothstep
 from .load import load
 from .references import ExtremityPlan, Scenario
 
@@ -348,6 +348,8 @@ def scenario(name: str, model=None, config=None, theta0=None, *, scale: float = 
     centred: CoM ellipse centred on its start instead of topped by it; mu: the friction coefficient of the
     feasibility check that reduces a leg-length-scaled motion."""
     defn = _defn(name)
+    if defn.kind != "motion":
+        raise ValueError(f"scenario '{name}' is a {defn.kind}: `ifpc sim {name}` plans it and checks its feasibility")
     if model is None:
         model = load(generated_folder(name))
     if bool(model.planar) != defn.planar:
@@ -362,7 +364,7 @@ def scenario(name: str, model=None, config=None, theta0=None, *, scale: float = 
 
 
 def planned_angular_momentum(model, sc: Scenario, *, dt: float = 0.01, iterations: int = 4,
-                             pull: float = 1.0) -> tuple[Curve, tuple[float, str, float]]:
+                             pull: float = 1.0, start=None) -> tuple[Curve, tuple[float, str, float]]:
     """L_G(t) of the scenario's motion with the base orientation held (paper section 2: L_G is the motion
     planner's), and the worst joint-limit margin of that plan: (rad or m, negative: outside; joint; time).
 
@@ -374,13 +376,18 @@ def planned_angular_momentum(model, sc: Scenario, *, dt: float = 0.01, iteration
     references) over the joints of no B-frame chain (the hands' chains stay at theta0: their motion is
     the controller's null-space business, and an arm hanging straight is a singular start), with a
     null-space pull towards theta0 (`pull`, 1/s); theta' by central differences; L_G = the angular rows
-    of h_S minus r_G x (m r_G'); its derivatives by finite differences; interpolated C3.
+    of h_S minus r_G x (m r_G'); its derivatives by finite differences; interpolated C3. The plan starts
+    at `start` (default theta0; a walk's segment starts where the robot is) and its base orientation is
+    brought from start's to theta0's (the nominal posture's, level) along a septic smoothstep over the plan.
     """
     ts = sc.times(dt)
     refs = sc.sample_many(ts)
     theta0 = np.asarray(sc.theta0, dtype=float)
-    theta = theta0.copy()
-    R0 = model.base_pose(theta0)[0][:3, :3]
+    theta = np.array(theta0 if start is None else start, dtype=float)
+    R_goal = model.base_pose(theta0)[0][:3, :3]
+    R_start = model.base_pose(theta)[0][:3, :3]
+    turn = so3_log(R_start.T @ R_goal)
+    blend = smoothstep(np.asarray(sc.times(dt)) / max(sc.duration, dt))[0]
     robot = model.manifest.robot
     lo, hi = np.asarray(robot.theta_min, float), np.asarray(robot.theta_max, float)
     thetas = np.zeros((ts.size, model.nj))
@@ -393,7 +400,7 @@ def planned_angular_momentum(model, sc: Scenario, *, dt: float = 0.01, iteration
             errs.append(ref.com - model.com(theta))
             T_sb, J_b = model.base_pose(theta)
             rows.append(J_b[3:])
-            errs.append(so3_log(R0 @ T_sb[:3, :3].T))
+            errs.append(so3_log(R_start @ so3_exp(blend[i] * turn) @ T_sb[:3, :3].T))
             for n, e in ref.extremities.items():
                 if e.frame == "S":
                     T, J = model.extremity_in_s(n, theta)

@@ -41,7 +41,7 @@ _GRID = 0.01  # s, quadrature grid of the integral terms
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (N, 3) arrays (np.cross is slow for small N)."""
+    """Row-wise cross product of (N, 3) arrays, or of two 3-vectors (np.cross is slow for small N)."""
     return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
                      a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
@@ -286,13 +286,13 @@ def extremity_in_base(e: ExtremityRef, base_pose, base_twist=None, base_acc=None
     vo, w, ao, dw = tw[:3], tw[3:], ac[:3], ac[3:]
     r = e.pos - o
     dr = e.vel - vo
-    u = dr - np.cross(w, r)
+    u = dr - _cross(w, r)
     ddr = e.acc - ao
     wr = e.omega - w
     return ExtremityRef(
         e.name, "B", R.T @ r, R.T @ u,
-        R.T @ (ddr - np.cross(dw, r) - np.cross(w, dr) - np.cross(w, u)),
-        R.T @ e.rot, R.T @ wr, R.T @ (e.domega - dw - np.cross(w, wr)),
+        R.T @ (ddr - _cross(dw, r) - _cross(w, dr) - _cross(w, u)),
+        R.T @ e.rot, R.T @ wr, R.T @ (e.domega - dw - _cross(w, wr)),
     )
 
 

@@ -4,6 +4,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+# A config with second_foot has two folders, generated/<name>/ and generated/<name>_second/ (rooted
+# at the second foot): --check compares both.
 .venv/bin/ifpc derive robots/hrp2_sagittal/robot.toml --check
 .venv/bin/ifpc derive robots/talos/robot.toml --check
 .venv/bin/ifpc derive robots/simple_humanoid/robot.toml --check

@@ -33,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ifpc.manifest import Manifest
 from ifpc.runtime.references import controller_reference
 from ifpc.sim.faults import Faults, PushSchedule, Sensors
 from ifpc.sim.harness import Command, Harness, Log, posture_hold
@@ -82,7 +81,7 @@ def sim_spec(defn, model, config) -> SimSpec:
     from ifpc.runtime.planning import hands, second_foot
 
     motion, sim = defn.motion, defn.sim
-    double = any(ph == "double" for _, ph in motion["phases"])
+    double = defn.kind == "walk" or any(ph == "double" for _, ph in motion["phases"])
     foot = second_foot(model) if double or "swing" in motion else None
     frames = {e.name: e.frame for e in config.extremities}
     feet = (config.support_frame,) + ((frames[foot],) if foot is not None else ())
@@ -129,20 +128,15 @@ class RunResult:
 # ----------------------------------------------------------------------------- setup
 
 
-def _manifest(model) -> Manifest:
-    """The typed manifest of a loaded generated folder."""
-    m = model.manifest
-    return m if isinstance(m, Manifest) else Manifest.load(model.folder)
-
-
 def _config_of(model):
-    """The RobotConfig a generated folder was derived from (its manifest's config path)."""
-    from ifpc.derive.config import load_config
+    """The RobotConfig a generated folder was derived from (ifpc.derive.config.folder_config: a folder rooted at
+    the second foot gets its config rooted there too); one line if it is missing or changed since."""
+    from ifpc.derive.config import ConfigError, folder_config
 
-    m = _manifest(model)
-    if not m.config_path.is_file():
-        raise ScenarioError(f"{model.folder}: the robot config {m.config_file} it was derived from is missing")
-    return load_config(m.config_path)
+    try:
+        return folder_config(model.folder)[1]
+    except ConfigError as exc:
+        raise ScenarioError(str(exc).splitlines()[0]) from None
 
 
 def _folder(defn, folder, robot) -> Path:
@@ -497,8 +491,10 @@ def run_scenario(name: str, out=None, *, duration: float | None = None, folder=N
                  timestep: float = 0.0005, controller_factory=None, write: bool = True,
                  world_options: dict | None = None, servo_interp: str = "accel",
                  posture: dict | None = None, faults: Faults | None = None, mode: str = "angle") -> RunResult:
-    """Run one scenario closed loop and write its outputs to ``out`` (see the module docstring)."""
+    """Run one scenario closed loop and write its outputs to ``out`` (see the module docstring); a walk
+    (kind "walk") runs through :func:`ifpc.sim.walk.run_walk` instead."""
     from ifpc.sim.metrics import compute_metrics
+
     from ifpc.sim.report import plot_all, summary_lines, write_report
 
     wall0 = time.perf_counter()

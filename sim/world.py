@@ -130,6 +130,9 @@ class WorldOptions:
     visual_skeleton: bool = True
     #: load the URDF's visual meshes (for a video; takes time): non-colliding, massless, geom group 1
     visual_meshes: bool = False
+    #: the joint inertia behind each servo's gains: D11_ii with the support foot held ("support"), or the largest
+    #: over every foot held in turn ("feet": a walk, where each leg carries the body in its stance)
+    servo_inertia: str = "support"
     #: model faults of the simulated robot (:func:`ifpc.sim.faults.perturb_model`): link masses and inertias
     #: x (1 + mass_error), the base link's CoM moved by com_error m along its x axis; the servo gains stay
     mass_error: float = 0.0
@@ -400,10 +403,13 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     theta0 = np.asarray(posture if posture is not None
                         else [config.posture.get(n, 0.0) for n in joint_names], dtype=float)
     inertia_model = build_inertia_model(config.model_path)
-    terms = mujoco_terms(config.model_path, joint_names=joint_names, locked=locked,
-                         support_frame=config.support_frame, support_offset=np.asarray(config.support_offset),
-                         theta=theta0, model=inertia_model)
-    d11 = np.diag(terms["mass_matrix"])
+    held = [(config.support_frame, config.support_offset)]
+    if options.servo_inertia == "feet":  # a walk: every foot supports in turn
+        held += [(f, next((e.offset for e in config.extremities if e.frame == f), (0.0, 0.0, 0.0)))
+                 for f in feet_frames[1:]]
+    d11 = np.max([np.diag(mujoco_terms(config.model_path, joint_names=joint_names, locked=locked, support_frame=f,
+                                       support_offset=np.asarray(o, dtype=float), theta=theta0,
+                                       model=inertia_model)["mass_matrix"]) for f, o in held], axis=0)
     torque = options.mode == "torque"
     inert = {n: max(float(d11[i]), servo.min_inertia) + arm[n] for i, n in enumerate(joint_names)}
     for n in locked:

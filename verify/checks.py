@@ -12,7 +12,6 @@ FLOAT_BUDGET (docs/float.md): its error is float rounding, not a derivation erro
 from __future__ import annotations
 
 import fnmatch
-import hashlib
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,8 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ifpc.conventions import PLANAR_ROWS
-from ifpc.derive.config import ConfigError, RobotConfig, load_config
-from ifpc.manifest import Manifest, ManifestError
+from ifpc.derive.config import ConfigError, RobotConfig, folder_config
 from ifpc.runtime import load
 from ifpc.sim.mjcheck import build_model, mujoco_momentum, mujoco_terms
 from ifpc.sim.mjmodel import ModelRejected
@@ -130,23 +128,6 @@ class Report:
             lines.append(f"  {name:36s} {e.abs:12.3e} {e.rel:12.3e} {tol:8.0e} {e.states:7d}  {verdict}")
         lines.extend(f"  FAIL: {p}" for p in self.problems)
         return "\n".join(lines)
-
-
-def folder_config(folder: Path) -> tuple[Manifest, RobotConfig]:
-    """The manifest of a generated folder and the robot config it was derived from (unchanged since)."""
-    try:
-        manifest = Manifest.load(folder)
-    except ManifestError as exc:
-        raise ConfigError(str(exc)) from None
-    cfg_path = manifest.config_path
-    if not cfg_path.is_file():
-        raise ConfigError(f"{manifest.folder / 'MANIFEST.json'}: config '{manifest.config_file}' not found next to the folder")
-    config = load_config(cfg_path)
-    if hashlib.sha256(config.text.encode()).hexdigest() != manifest.config_sha256:
-        raise ConfigError(f"{cfg_path}: changed since {folder} was generated; run `ifpc derive {cfg_path}` first")
-    if config.model_sha256 != manifest.model_sha256:
-        raise ConfigError(f"{config.model_path}: model file changed since {folder} was generated; run `ifpc derive` first")
-    return manifest, config
 
 
 def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: float, progress=None,

@@ -9,15 +9,22 @@ import subprocess
 
 import numpy as np
 import pytest
+from bundled import FOLDERS
 
 from ifpc.derive import emit
 from ifpc.derive.codegen import write_folder
 from ifpc.derive.pipeline import derive
-from ifpc.verify.checks import folder_config
+from ifpc.derive.config import folder_config
 from ifpc.runtime import load
 
 WARN = ["-Wall", "-Wextra", "-Werror", "-pedantic"]
 COMPILERS = [c for c in ("gcc", "clang") if shutil.which(c)]
+
+
+@pytest.fixture(scope="session", params=sorted(FOLDERS))
+def robot(request) -> str:
+    """Every committed folder by its C prefix, those rooted at the second foot included (overrides conftest's)."""
+    return request.param
 
 
 def sources(repo, robot):

@@ -10,8 +10,10 @@ from ifpc.runtime import load
 
 
 def test_bundled_scenarios():
-    assert registry.names() == ["one-foot", "paper", "talos-one-foot"]
+    assert registry.names() == ["one-foot", "paper", "talos-one-foot", "talos-walk", "walk"]
     assert registry.robots() == {"paper": "hrp2_sagittal", "talos-one-foot": "talos_rf"}
+    assert registry.robots("walk") == {"talos-walk": "talos_rf"}
+    assert registry.get("talos-walk").motion == registry.get("walk").motion
     talos, generic = registry.get("talos-one-foot"), registry.get("one-foot")
     # talos-one-foot extends one-foot: the motion tables merge, its own values win
     assert talos.motion["com_ellipse"] == generic.motion["com_ellipse"]

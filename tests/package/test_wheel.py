@@ -79,4 +79,4 @@ def test_commands_from_an_empty_folder(venv, tmp_path):
     assert "talos_rf: PASS" in res.stdout
     res = _run([ifpc, "verify", "hrp2_sagittal", "--states", "10", "--no-mujoco"], empty, env=env)
     assert "hrp2_sagittal: PASS" in res.stdout
-    assert sorted(p.name for p in empty.iterdir()) == ["paper", "talos_out"]
+    assert sorted(p.name for p in empty.iterdir()) == ["paper", "talos_out", "talos_out_second"]

@@ -149,7 +149,7 @@ def test_cli_csv(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, msg", [
-    (["check-motion", "walk"], "unknown scenario 'walk' (valid: one-foot, paper, talos-one-foot)"),
+    (["check-motion", "dance"], "unknown scenario 'dance' (valid: one-foot, paper, talos-one-foot, talos-walk, walk)"),
     (["check-motion", "paper", "--mu", "-1"], "--mu must be a positive number"),
     (["check-motion", "paper", "--folder", "/nonexistent"], "no MANIFEST.json"),
 ])

@@ -211,8 +211,8 @@ def test_talos_one_foot_plan(scenarios, compiled):
 
 # ----------------------------------------------------------------------------- API
 def test_unknown_scenario_lists_the_valid_ones():
-    with pytest.raises(UnknownScenario, match=r"unknown scenario 'walk' \(valid: one-foot, paper, talos-one-foot\)"):
-        scenario("walk")
+    with pytest.raises(UnknownScenario, match=r"unknown scenario 'dance' \(valid: one-foot, paper, talos-one-foot, talos-walk, walk\)"):
+        scenario("dance")
 
 
 def test_scale_multiplies_the_com_oscillation(compiled):

@@ -25,8 +25,8 @@ def _cli(capsys, *argv):
 
 
 def test_unknown_scenario(tmp_path, capsys):
-    rc, out, err = _cli(capsys, "walk", "--out", tmp_path / "o")
-    assert rc == 2 and err.strip() == "ifpc: unknown scenario 'walk' (valid: one-foot, paper, talos-one-foot)"
+    rc, out, err = _cli(capsys, "dance", "--out", tmp_path / "o")
+    assert rc == 2 and err.strip() == "ifpc: unknown scenario 'dance' (valid: one-foot, paper, talos-one-foot, talos-walk, walk)"
     assert not (tmp_path / "o").exists()
 
 

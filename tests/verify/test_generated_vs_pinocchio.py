@@ -1,12 +1,19 @@
-"""The compiled generated C of each bundled robot against Pinocchio (every term) and MuJoCo (mass, CoM, D11)."""
+"""The compiled generated C of each bundled folder (both supports) against Pinocchio (every term) and MuJoCo (mass, CoM, D11)."""
 
 from __future__ import annotations
 
 import pytest
+from bundled import FOLDERS
 
 from ifpc.verify.checks import check_mujoco, check_pinocchio, folder_config, verify_folder
 
 pytestmark = pytest.mark.reference
+
+
+@pytest.fixture(scope="session", params=sorted(FOLDERS))
+def robot(request) -> str:
+    """Every committed folder by its C prefix, those rooted at the second foot included (overrides conftest's)."""
+    return request.param
 
 
 def test_every_term_matches_pinocchio(robot, compiled, repo):
