@@ -35,10 +35,11 @@ import numpy as np
 
 from ifpc.conventions import Sole, convex_hull, polygon_margin
 from ifpc.runtime.curves import Blend, Constant, Moved
-from ifpc.runtime.planning import planned_angular_momentum
+from ifpc.runtime.planning import Unstandable, planned_angular_momentum
 from ifpc.runtime.references import ExtremityPlan, Scenario, controller_reference
 from ifpc.sim.harness import Command, Harness, posture_hold
-from ifpc.sim.scenarios import RunResult, ScenarioError, _config_of, _folder, evaluate, sim_spec
+from ifpc.sim.scenarios import (RunResult, ScenarioError, _check_statics, _config_of, _folder, evaluate, sim_spec,
+                                 static_torques)
 from ifpc.sim.world import WorldOptions, build_world
 
 __all__ = ["run_walk", "WALK_OPTIONS"]
@@ -118,6 +119,7 @@ class _WalkPolicy:
         self.prev_twist = None
         self.first_error = None
         self.exchanges = []
+        self.plan_failures = []     # (t, why) of the segments whose kinematic plan failed (L_G = 0 there)
 
     def _foot(self, foot: str):
         return self.world.feet[FEET.index(foot)]
@@ -155,7 +157,10 @@ class _WalkPolicy:
                       planar=False, com=Moved(self.plan.com, t, Rt, pt), extremities=plans, phases=phases,
                       sole=side.sole, second_sole=(other_pose, side.other_sole), theta0=self.theta_posture, g0=self.g0)
         if self.planned_momentum:  # L_G of the segment's kinematic plan with the base level (as one-foot's)
-            sc = replace(sc, angular_momentum=planned_angular_momentum(side.model, sc, start=theta)[0])
+            try:
+                sc = replace(sc, angular_momentum=planned_angular_momentum(side.model, sc, start=theta)[0])
+            except Unstandable as exc:  # the robot is off its plan: L_G = 0 for this segment, and say so
+                self.plan_failures.append((t, str(exc)))
         n = int(round(duration / self.dt)) + 1
         self.refs = sc.sample_many(np.minimum(np.arange(n) * self.dt, duration))
         if self.last is None:
@@ -312,6 +317,7 @@ def run_walk(name: str, out=None, *, robot=None, folder=None, steps: int | None 
     spec = sim_spec(defn, m1, config)
     options = WorldOptions(timestep=timestep, mu=mu, feet=spec.feet, servo=spec.servo, servo_inertia="feet")
     world = build_world(config, m1.joint_names, options=options, posture=theta0)
+    _check_statics(name, m1, static_torques(m1, theta0, (r1.sole, r1.second_sole), r1.second_foot, mu), world)
     h = Harness(world, control_dt=defn.dt, frames={e.name: f"ifpc_ext_{e.name}" for e in config.extremities})
     h.reset(theta0)
     settle = spec.settle if settle is None else float(settle)
@@ -328,7 +334,7 @@ def run_walk(name: str, out=None, *, robot=None, folder=None, steps: int | None 
     metrics.update(_walk_metrics(log, plan, soles, T))
     metrics.update(scenario=name, robot=m1.name, walk={k: motion[k] for k in ("steps", "step_length", "step_time",
                                                                             "double_time", "lift", "rest")},
-                   plan_feasibility=feas, exchanges=len(policy.exchanges),
+                   plan_feasibility=feas, exchanges=len(policy.exchanges), plan_failures=policy.plan_failures,
                    controller_error_t=None if policy.first_error is None else policy.first_error[0],
                    controller_error=None if policy.first_error is None else policy.first_error[1],
                    total_wall_time=time.perf_counter() - wall0)
