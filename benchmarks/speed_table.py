@@ -91,7 +91,7 @@ def measure(robot: str, reps: int, calls: int, rounds: int, tmp: Path, result: R
         ir["full"] = pinbench.callgrind([*args, "full", calls], "bench_pinocchio_terms", calls)
         ir["angle"] = pinbench.callgrind([*args, "angle", calls], "bench_pinocchio_angle", calls)
         ir["ifpc"] = pinbench.callgrind([*args, "ifpc", calls], "bench_ifpc_terms", calls)
-        ir["tick"] = pinbench.callgrind([tick_exe, calls, "full"], "ifpc_tick", calls + warm)
+        ir["tick"] = pinbench.callgrind([tick_exe, calls, "full"], f"{robot}_ifpc_tick", calls + warm)  # prefixed runtime symbols
     name = robot
     result.rows += [
         Row(name, f"model terms, all (`{name}_terms`)", t["pinocchio_terms"], t["ifpc_terms"],

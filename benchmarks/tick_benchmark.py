@@ -92,7 +92,7 @@ def callgrind(exe: Path, ticks: int, plain: bool, name: str) -> dict[str, float]
                 if mm:
                     per.setdefault(mm.group(2), int(mm.group(1).replace(",", "")))
             n_calls = warm + ticks
-            counts[f"tick_{mode}"] = per.get("ifpc_tick", 0) / n_calls
+            counts[f"tick_{mode}"] = per.get(f"{name}_ifpc_tick", 0) / n_calls  # the runtime's symbols carry the prefix
             if mode == "full":
                 # full run: terms inside the ticks (warm + ticks calls) and alone (ticks calls)
                 counts["terms"] = per.get(f"{name}_terms", 0) / (n_calls + ticks)

@@ -4,6 +4,7 @@ and check the firmware rules.
 
     python firmware/cross_compile.py                        # both bundled robots, double and float
     python firmware/cross_compile.py --robot talos_rf --real float --json build/firmware/report.json
+    python firmware/cross_compile.py --pair talos_rf talos_rf_second --real double   # both feet, one image
 
 For each robot (generated/<name>/, and a float folder derived on the fly with `ifpc derive
 --real float` into the build folder) and each real type, with Debian's arm-none-eabi-gcc and
@@ -39,6 +40,13 @@ stack use. The firmware rules it checks (any violation: exit code 1):
              and no double <math.h> function (sin, cos, sqrt, ...), so nothing was promoted to
              double.
 
+--pair FIRST SECOND builds two instances into one image (firmware/image.py build_pair: e.g. the
+controllers of both feet, generated/<robot> and generated/<robot>_second): each folder and the
+runtime compiled with the folder's prefix (runtime/c/ifpc.h, "Names and instances"), every rule
+above checked on each instance, no external symbol defined by two objects (globals), and
+image_main.c's two-instance form linked with both: both ticks and the support exchange
+(<first>_ifpc_export, <second>_ifpc_import); the stack is reported from every entry of both.
+
 Objects are cached by content (source, headers, compiler, flags) in the compile cache the runtime
 loader uses (ifpc.runtime.build), under $IFPC_CACHE_DIR/firmware (default ~/.cache/ifpc/firmware),
 so a second run takes seconds. The work is done by the modules of this folder (firmware/__init__.py
@@ -68,7 +76,9 @@ from firmware.toolchain import have_toolchain, tool  # noqa: E402
 def main(argv=None) -> int:
     robots = image.robots()
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--robot", action="append", choices=robots, help="robot(s) (default: all bundled ones)")
+    p.add_argument("--robot", action="append", choices=robots, help="robot(s) (default: all bundled ones, unless --pair)")
+    p.add_argument("--pair", nargs=2, action="append", metavar=("FIRST", "SECOND"),
+                   help="two generated folders (names under generated/, or paths) linked into one image")
     p.add_argument("--real", action="append", choices=image.REALS, help="real type(s) (default: double and float)")
     p.add_argument("--build", type=Path, default=Path(__file__).resolve().parents[1] / "build" / "firmware",
                    help="build folder (default build/firmware)")
@@ -82,9 +92,14 @@ def main(argv=None) -> int:
         return 2
     builds = []
     try:
-        for robot in args.robot or robots:
+        for robot in args.robot or ([] if args.pair else robots):
             for real in args.real or image.REALS:
                 b = image.build(robot, real, args.build, args.jobs)
+                print(report.text_report(b), flush=True)
+                builds.append(b)
+        for pair in args.pair or []:
+            for real in args.real or image.REALS:
+                b = image.build_pair(tuple(pair), real, args.build, args.jobs)
                 print(report.text_report(b), flush=True)
                 builds.append(b)
     except BuildError as exc:

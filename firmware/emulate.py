@@ -12,7 +12,8 @@ sets up a 256 kB main stack, sets CPACR's CP10/CP11 to full access as a reset ha
 the image's own functions by the AAPCS (hard-float) with a return address where emulation stops:
 ifpc_init(&fw_state, dt, second foot), ifpc_reset(&fw_state, fw_theta, fw_dtheta), then one
 ifpc_tick(&fw_state, &fw_gains, fw_theta, fw_dtheta, NULL, &fw_ref, &fw_out), which evaluates
-`<prefix>_terms` and runs the control law. The statics' addresses come from the ELF symbols (nm);
+`<prefix>_terms` and runs the control law (their symbols carry the folder's prefix:
+<prefix>_ifpc_init, ..., runtime/c/ifpc.h "Names and instances"). The statics' addresses come from the ELF symbols (nm);
 gains and references are written into them in the target's layout, which is the host's
 (ifpc_layout: only ifpc_real, int and unsigned fields; the struct sizes are checked against the
 symbol sizes). The inputs are random states and references as tests/firmware/test_float_runtime.py
@@ -622,13 +623,17 @@ class Target:
         """fw_gains = g (an ifpc.runtime.controller.Gains with every field given, e.g. Controller.gains)."""
         self.m.write(self.m.addr("fw_gains"), self._pack(self.Struct.GAINS, {f.name: getattr(g, f.name) for f in fields(g)}))
 
+    def _fn(self, name: str) -> str:
+        """The image's symbol of runtime function `name`: <prefix>_ifpc_..."""
+        return f"{self.img.name}_{name}"
+
     def init(self, dt: float, second_foot: int | None) -> None:
-        rc = self.m.call("ifpc_init", [self.m.addr("fw_state"), -1 if second_foot is None else second_foot], [dt], self.real)
+        rc = self.m.call(self._fn("ifpc_init"), [self.m.addr("fw_state"), -1 if second_foot is None else second_foot], [dt], self.real)
         if rc != 0:
             raise EmulationError(f"ifpc_init: status {rc}")
 
     def reset(self, theta0, dtheta0) -> None:
-        rc = self.m.call("ifpc_reset", [self.m.addr("fw_state"), self._vec("fw_theta", theta0), self._vec("fw_dtheta", dtheta0)])
+        rc = self.m.call(self._fn("ifpc_reset"), [self.m.addr("fw_state"), self._vec("fw_theta", theta0), self._vec("fw_dtheta", dtheta0)])
         if rc != 0:
             raise EmulationError(f"ifpc_reset: status {rc}")
 
@@ -639,7 +644,7 @@ class Target:
         vals["phase"] = int(ref.phase)
         self.m.write(self.m.addr("fw_ref"), self._pack(self.Struct.REF, vals))
         m = self.m
-        rc = m.call("ifpc_tick", [m.addr("fw_state"), m.addr("fw_gains"), self._vec("fw_theta", theta),
+        rc = m.call(self._fn("ifpc_tick"), [m.addr("fw_state"), m.addr("fw_gains"), self._vec("fw_theta", theta),
                                   self._vec("fw_dtheta", dtheta), 0, m.addr("fw_ref"), m.addr("fw_out")],
                     profile=profile, validate=validate)
         out = self._unpack(self.Struct.OUT, m.read(m.addr("fw_out"), m.size("fw_out")))

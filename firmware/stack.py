@@ -137,11 +137,13 @@ def worst_stack(entry: str, frames: dict[str, int], graph: dict[str, set[str]]) 
 
 
 def stack_report(elf: Path, su: dict[str, tuple[int, str]], graph: dict[str, set[str]], defined: set[str],
-                 entries: list[str], prefix: str) -> dict:
+                 entries, generated) -> dict:
     """Worst stack from each entry of a linked image: -fstack-usage frames for our functions (graph
     and defined: our objects' call graph and functions), disassembly estimates for the library's.
+    entries: the entry functions, or {report key: function}; generated: the functions of the
+    generated objects.
 
-    Keys: max_frame_generated (largest frame of a `<prefix>_` function); per entry {own, own_path,
+    Keys: max_frame_generated (largest frame of a generated function); per entry {own, own_path,
     with_library, path}; library_cycle (if the library's call graph has one); estimator (the
     disassembly estimate against -fstack-usage on our functions: compared, equal, under)."""
     lib_frames, lib_calls = image_frames(elf)
@@ -152,12 +154,13 @@ def stack_report(elf: Path, su: dict[str, tuple[int, str]], graph: dict[str, set
     for a, cs in graph.items():
         full_graph[a] = {c for c in cs if not c.startswith(INDIRECT)}
     compared = [(f, su[f][0], lib_frames[f]) for f in su if f in lib_frames]
-    out: dict = {"max_frame_generated": max(s for f, (s, _) in su.items() if f.startswith(prefix + "_"))}
+    generated = set(generated)
+    out: dict = {"max_frame_generated": max(s for f, (s, _) in su.items() if f in generated)}
     own_frames = {f: s for f, (s, _) in su.items()}
-    for e in entries:
+    for key, e in (entries.items() if isinstance(entries, dict) else ((e, e) for e in entries)):
         own, own_path = worst_stack(e, own_frames, graph)
         tot, path = worst_stack(e, frames, full_graph)
-        out[e] = {"own": own, "own_path": own_path, "with_library": tot, "path": path}
+        out[key] = {"own": own, "own_path": own_path, "with_library": tot, "path": path}
     lib_cycle = find_cycle(full_graph, set(full_graph) - defined)
     if lib_cycle:
         out["library_cycle"] = lib_cycle

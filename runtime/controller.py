@@ -6,11 +6,21 @@
     res = ctl.tick(theta, dtheta, ref)              # TickResult: theta_ref, ddtheta_ref, tau, ...
 
 The C library is compiled from runtime/c/*.c and the folder's src/*.c with
--DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX>. The C structs ifpc_gains_t, ifpc_ref_t and
-ifpc_out_t are written once, as X-macro field lists in runtime/c/ifpc.h; the ctypes structs here
-are built at load time from what the library reports of them (ifpc_layout: name, offset, size,
-element type and shape of every field), then checked against the library's offsets and sizeof
-and against the fields of Gains, Reference and TickResult, so a layout drift fails loudly.
+-DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX>, the prefix being the manifest's robot name: its
+functions are the C symbols <prefix>_ifpc_tick, <prefix>_ifpc_init, ... (runtime/c/ifpc.h, "Names
+and instances"), which Controller.lib (a RuntimeLibrary) reaches by their unprefixed names. The C
+structs ifpc_gains_t, ifpc_ref_t, ifpc_out_t and ifpc_handover_t are written once, as X-macro field
+lists in runtime/c/ifpc.h; the ctypes structs here are built at load time from what the library
+reports of them (ifpc_layout: name, offset, size, element type and shape of every field), then
+checked against the library's offsets and sizeof and against the fields of Gains, Reference,
+TickResult and Handover, so a layout drift fails loudly.
+
+At a support exchange (walking: the instance of the other foot takes over), export_handover writes
+the memory of one controller re-expressed about the new support frame and import_handover loads it
+into the other (ifpc_export and ifpc_import in ifpc.h have the math):
+
+    h = ctl_right.export_handover(T_right_left)     # pose of the new support frame in the old one
+    ctl_left.import_handover(h)
 The enums of ifpc.h that the binding passes or reads (ifpc_status_t, ifpc_phase_t, ifpc_struct_t,
 ifpc_type_t, ifpc_joint_set_t, ifpc_vector_t, ifpc_dim_t and the IFPC_FLAG_* bits) are mirrored
 below as IntEnum / IntFlag (tests/runtime/test_c_runtime.py compares them with the header).
@@ -72,6 +82,7 @@ class Struct(enum.IntEnum):
     GAINS = 1  # ifpc_gains_t
     REF = 2    # ifpc_ref_t
     OUT = 3    # ifpc_out_t
+    HANDOVER = 4  # ifpc_handover_t
 
 
 class FieldType(enum.IntEnum):
@@ -119,9 +130,31 @@ class CField:
 
 
 #: Python type of every int field of the C structs (any other scalar is a float, any array float64).
-INT_FIELDS = {"integrate_measured": bool, "inertia_weighted": bool, "phase": Phase, "status": Status, "flags": Flag}
+INT_FIELDS = {"integrate_measured": bool, "inertia_weighted": bool, "phase": Phase, "status": Status, "flags": Flag,
+              "magic": int, "nj_max": int, "nj": int, "nt": int}
 #: Matrix fields holding one 4 x 4 pose per extremity row (16 columns in C, (ne, 4, 4) in Python).
 POSE_FIELDS = ("ext_pose",)
+
+
+class RuntimeLibrary:
+    """A compiled runtime instance (ctypes), its functions by their unprefixed names: `lib.ifpc_tick` is the C function
+    `<prefix>_ifpc_tick` (runtime/c/ifpc.h, "Names and instances"); any other name is the library's own symbol
+    (`lib.talos_rf_terms`). The ctypes function of a name is looked up once, so the argtypes set on it stay."""
+
+    def __init__(self, path, prefix: str):
+        self.cdll = ctypes.CDLL(str(path))
+        self.prefix = prefix
+
+    def symbol(self, name: str) -> str:
+        """The C symbol of `name`: <prefix>_ifpc_... for a runtime function, else name itself."""
+        return f"{self.prefix}_{name}" if name.startswith("ifpc_") else name
+
+    def __getattr__(self, name: str):
+        if name.startswith("__") or name in ("cdll", "prefix"):
+            raise AttributeError(name)
+        fn = getattr(self.cdll, self.symbol(name))
+        setattr(self, name, fn)
+        return fn
 
 
 def c_layout(lib, which: Struct) -> list[CField]:
@@ -287,6 +320,33 @@ class TickResult:
         return self.status >= 0
 
 
+#: Handover fields of 6-row quantities (nt used rows); every other array holds joints (nj used).
+HANDOVER_ROWS = ("h_prev", "int_h", "iii_err")
+
+
+@dataclass
+class Handover:
+    """The memory a controller hands to the controller of the other foot at a support exchange (ifpc_handover_t;
+    Controller.export_handover, Controller.import_handover). Joint arrays (nj,) in the folders' common joint order;
+    6-row arrays (nt,) about the new support point, in its axes (ifpc_export in runtime/c/ifpc.h: h_lin' = R^T h_lin,
+    h_ang' = R^T (h_ang - p x h_lin) for the pose (R, p) of the new support frame in the old one; the integrals
+    likewise with their integrated linear rows)."""
+
+    magic: int               # IFPC_HANDOVER_MAGIC: written by ifpc_export
+    nj_max: int              # IFPC_HANDOVER_NJ of the exporter's build (the C arrays' capacity)
+    nj: int
+    nt: int
+    phase: Phase             # of the exporter's last successful tick
+    theta_meas: np.ndarray   # (nj,) theta of the last accepted measurement
+    theta_ref: np.ndarray    # (nj,) references of the last successful tick (the next tick integrates from them)
+    dtheta_ref: np.ndarray   # (nj,)
+    ddtheta_ref: np.ndarray  # (nj,)
+    tau: np.ndarray          # (nj,)
+    h_prev: np.ndarray       # (nt,) measured h_S (eq. 4) of the last tick, transported
+    int_h: np.ndarray        # (nt,) integral of the measured h_S since reset, transported (angular rows: eq. 5's)
+    iii_err: np.ndarray      # (nt,) integral of iiQ_ref - iiQ since reset (eq. 20's third term), transported
+
+
 def _phase(p) -> int:
     if isinstance(p, str):
         return int(Phase[p.upper()])
@@ -318,13 +378,15 @@ class Controller:
         self._model: Model | None = None
 
         self.library_path = self._build()
-        self.lib = ctypes.CDLL(str(self.library_path))
+        #: the compiled instance: lib.ifpc_tick is the C function <name>_ifpc_tick
+        self.lib = RuntimeLibrary(self.library_path, self.name)
         self._bind()
-        self._layout = {s: c_layout(self.lib, s) for s in (Struct.GAINS, Struct.REF, Struct.OUT)}
+        self._layout = {s: c_layout(self.lib, s) for s in (Struct.GAINS, Struct.REF, Struct.OUT, Struct.HANDOVER)}
         types = {s: c_struct_type(f"ifpc_{s.name.lower()}_t", self._layout[s], self._creal, self.lib.ifpc_sizeof(int(s)))
                  for s in self._layout}
         self._check_fields()
         self._gains_t, self._ref_t, self._out_t = types[Struct.GAINS], types[Struct.REF], types[Struct.OUT]
+        self._handover_t = types[Struct.HANDOVER]
 
         n_state = self.lib.ifpc_sizeof(int(Struct.STATE))
         self._state = (ctypes.c_double * ((n_state + 7) // 8))()
@@ -333,6 +395,7 @@ class Controller:
         self._out_c = _CStruct(self._out_t, self._layout[Struct.OUT])         # the outputs of the last tick
         self._scratch_gains = _CStruct(self._gains_t, self._layout[Struct.GAINS])  # default_gains
         self._scratch_ref = _CStruct(self._ref_t, self._layout[Struct.REF])        # hold_reference
+        self._handover_c = _CStruct(self._handover_t, self._layout[Struct.HANDOVER])  # export / import_handover
 
         if second_foot == "auto":  # the config's second_foot, recorded in the manifest
             second_foot = self.manifest.robot.second_foot
@@ -373,6 +436,8 @@ class Controller:
         L.ifpc_tick.argtypes = [vp, vp, dp, dp, dp, vp, vp]
         L.ifpc_tick.restype = ctypes.c_int
         L.ifpc_joint_set.argtypes, L.ifpc_joint_set.restype = [vp, ctypes.c_int, ip], ctypes.c_int
+        L.ifpc_export.argtypes, L.ifpc_export.restype = [vp, dp, vp], ctypes.c_int
+        L.ifpc_import.argtypes, L.ifpc_import.restype = [vp, vp], ctypes.c_int
         dims = {d.name: L.ifpc_dim(int(d)) for d in Dim}
         want = {"NJ": self.nj, "NT": self.nt, "NE": self.ne, "PLANAR": int(self.planar)}
         if dims != want:
@@ -386,8 +451,10 @@ class Controller:
         self.theta_min, self.theta_max, self.posture = vecs[Vector.THETA_MIN], vecs[Vector.THETA_MAX], vecs[Vector.POSTURE]
 
     def _check_fields(self) -> None:
-        """The Python side of each C struct has exactly its fields (Gains, Reference, TickResult) and a type for each int."""
-        for which, cls in ((Struct.GAINS, Gains), (Struct.REF, Reference), (Struct.OUT, TickResult)):
+        """The Python side of each C struct has exactly its fields (Gains, Reference, TickResult, Handover) and a type for
+        each int."""
+        for which, cls in ((Struct.GAINS, Gains), (Struct.REF, Reference), (Struct.OUT, TickResult),
+                           (Struct.HANDOVER, Handover)):
             c_names = {f.name for f in self._layout[which]}
             py_names = {f.name for f in fields(cls)}
             if c_names != py_names:
@@ -518,6 +585,51 @@ class Controller:
         r = self._scratch_ref
         self.lib.ifpc_ref_hold(self._state, ctypes.byref(r.c))
         return Reference(**self._read(r))
+
+    # -- support exchange ----------------------------------------------------------
+    def export_handover(self, pose=None) -> Handover:
+        """The memory of this controller (ifpc_export) re-expressed about a new support frame, `pose` its 4 x 4 pose in
+        the current support frame S (rotation and origin, S axes; None: S itself, a plain copy). The joint
+        quantities and the phase are copied; the momentum of the last tick, its integral (eq. 5) and the integral of
+        eq. 20's iiQ error are moved to the new support point and axes. ControllerError (NOT_READY before reset,
+        BAD_INPUT for a pose that is not rigid or, planar, not a rotation about y)."""
+        c = self._handover_c
+        p = None
+        if pose is not None:
+            p = np.ascontiguousarray(pose, dtype=self._dtype)
+            if p.shape not in ((4, 4), (16,)):
+                raise ValueError(f"pose: expected a 4 x 4 matrix, got shape {p.shape}")
+            p = p.reshape(16)
+        rc = self.lib.ifpc_export(self._state, None if p is None else self._ptr(p), ctypes.byref(c.c))
+        if rc != 0:
+            raise ControllerError(rc, f"ifpc_export({self.name})")
+        vals = self._read(c)
+        for name in vals:
+            if isinstance(vals[name], np.ndarray):
+                vals[name] = vals[name][: vals["nt"] if name in HANDOVER_ROWS else vals["nj"]]
+        return Handover(**vals)
+
+    def import_handover(self, h: Handover) -> None:
+        """Take over the memory h of the other foot's controller (ifpc_import; h from its export_handover about this
+        controller's support frame): references, integrals and phase; the CoM, extremity poses and (double
+        support) the second foot's contact pose are recomputed with this model at h.theta_meas. The controller is
+        then ready, as after reset(). ControllerError (BAD_ARG for a handover of another nj or nt, or double support
+        without a second foot, OUT_OF_LIMITS, ...); on an error the controller's memory is unchanged."""
+        c = self._handover_c
+        for f in c.layout:
+            x = getattr(h, f.name)
+            if not f.shape:
+                setattr(c.c, f.name, int(x))
+                continue
+            x = np.asarray(x, dtype=float).ravel()
+            if x.size > f.shape[0]:
+                raise ValueError(f"handover.{f.name}: {x.size} values, the C struct holds {f.shape[0]}")
+            c.views[f.name][...] = 0.0
+            c.views[f.name][: x.size] = x
+        rc = self.lib.ifpc_import(self._state, ctypes.byref(c.c))
+        if rc != 0:
+            raise ControllerError(rc, f"ifpc_import({self.name})")
+        self._ready = True
 
     def _fill_ref(self, ref: Reference, phase) -> None:
         vals = {f.name: getattr(ref, f.name) for f in fields(ref)}

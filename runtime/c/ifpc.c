@@ -1258,6 +1258,122 @@ int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, c
     return status;
 }
 
+/* -- support exchange ------------------------------------------------------------ */
+
+/* y[NT] = the 6-row quantity x[NT] (linear ; angular rows, about the origin of S, S axes) about the origin p of S' in
+   S' axes, pose = (R, p) of S' in S: y_lin = R^T x_lin, y_ang = R^T (x_ang - p x x_lin) (ifpc_export). y may be x. */
+static void transport_rows(const ifpc_real *pose, const ifpc_real *x, ifpc_real *y)
+{
+    ifpc_real v[6], c[3], t[6];
+    int i, k, r;
+    for (k = 0; k < 6; ++k)
+        v[k] = IFPC_C(0.0);
+    for (r = 0; r < NT; ++r)
+        v[rows6[r]] = x[r];
+    /* c = x_ang - p x x_lin, S axes */
+    c[0] = v[3] - (pose[7] * v[2] - pose[11] * v[1]);
+    c[1] = v[4] - (pose[11] * v[0] - pose[3] * v[2]);
+    c[2] = v[5] - (pose[3] * v[1] - pose[7] * v[0]);
+    /* t = (R^T x_lin ; R^T c), (R^T)[i][k] = R[k][i] */
+    for (i = 0; i < 3; ++i) {
+        t[i] = IFPC_C(0.0);
+        t[i + 3] = IFPC_C(0.0);
+        for (k = 0; k < 3; ++k) {
+            t[i] += pose[k * 4 + i] * v[k];
+            t[i + 3] += pose[k * 4 + i] * c[k];
+        }
+    }
+    for (r = 0; r < NT; ++r)
+        y[r] = t[rows6[r]];
+}
+
+int ifpc_export(const ifpc_state_t *st, const ifpc_real *pose, ifpc_handover_t *h)
+{
+    int j, r;
+    if (!st || !h)
+        return IFPC_BAD_ARG;
+    if (st->magic != IFPC_MAGIC || !st->ready)
+        return IFPC_NOT_READY;
+    if (pose && (!all_finite(16, pose) || !is_rigid(pose) || (IFPC_PLANAR && IFPC_FABS(pose[5] - IFPC_C(1.0)) > IFPC_RIGID_TOL)))
+        return IFPC_BAD_INPUT; /* planar: R_yy = 1, so R is a rotation about y */
+    if (NJ > IFPC_HANDOVER_NJ)
+        return IFPC_BAD_MODEL;
+    memset(h, 0, sizeof *h);
+    h->magic = IFPC_HANDOVER_MAGIC;
+    h->nj_max = IFPC_HANDOVER_NJ;
+    h->nj = NJ;
+    h->nt = NT;
+    h->phase = st->phase;
+    for (j = 0; j < NJ; ++j) {
+        h->theta_meas[j] = st->theta_meas[j];
+        h->theta_ref[j] = st->theta_ref[j];
+        h->dtheta_ref[j] = st->dtheta_ref[j];
+        h->ddtheta_ref[j] = st->ddtheta_ref[j];
+        h->tau[j] = st->tau[j];
+    }
+    for (r = 0; r < NT; ++r) {
+        h->h_prev[r] = st->h_prev[r];
+        h->int_h[r] = st->int_h[r];
+        h->iii_err[r] = st->iii_err[r];
+    }
+    if (pose) {
+        transport_rows(pose, h->h_prev, h->h_prev);
+        transport_rows(pose, h->int_h, h->int_h);
+        transport_rows(pose, h->iii_err, h->iii_err); /* its linear rows in place of int h's (ifpc.h) */
+    }
+    return IFPC_OK;
+}
+
+int ifpc_import(ifpc_state_t *st, const ifpc_handover_t *h)
+{
+    ifpc_real zero[NJ];
+    int j, r;
+    if (!st || !h)
+        return IFPC_BAD_ARG;
+    if (st->magic != IFPC_MAGIC)
+        return IFPC_NOT_READY;
+    if (h->magic != IFPC_HANDOVER_MAGIC || h->nj_max != IFPC_HANDOVER_NJ || h->nj != NJ || h->nt != NT ||
+        (h->phase != IFPC_SINGLE && h->phase != IFPC_DOUBLE) || (h->phase == IFPC_DOUBLE && st->second_foot < 0))
+        return IFPC_BAD_ARG;
+    if (NJ > IFPC_HANDOVER_NJ)
+        return IFPC_BAD_MODEL;
+    if (!all_finite(NJ, h->theta_meas) || !all_finite(NJ, h->theta_ref) || !all_finite(NJ, h->dtheta_ref) ||
+        !all_finite(NJ, h->ddtheta_ref) || !all_finite(NJ, h->tau) || !all_finite(NT, h->h_prev) ||
+        !all_finite(NT, h->int_h) || !all_finite(NT, h->iii_err))
+        return IFPC_BAD_INPUT;
+    for (j = 0; j < NJ; ++j) {
+        if (h->theta_meas[j] < theta_min[j] - IFPC_LIMIT_TOL || h->theta_meas[j] > theta_max[j] + IFPC_LIMIT_TOL)
+            return IFPC_OUT_OF_LIMITS;
+        zero[j] = IFPC_C(0.0);
+    }
+    /* this model's terms at the handed-over measurement (st->terms is scratch: the memory is not touched yet) */
+    if (IFPC_TERMS(h->theta_meas, zero, &st->terms) != 0 || !all_finite(3, st->terms.com))
+        return IFPC_NUMERIC;
+    for (j = 0; j < NJ; ++j) {
+        st->theta_meas[j] = h->theta_meas[j];
+        st->theta_ref[j] = h->theta_ref[j];
+        st->dtheta_ref[j] = h->dtheta_ref[j];
+        st->ddtheta_ref[j] = h->ddtheta_ref[j];
+        st->tau[j] = h->tau[j];
+    }
+    for (r = 0; r < NT; ++r) {
+        st->h_prev[r] = h->h_prev[r];
+        st->int_h[r] = h->int_h[r];
+        st->iii_err[r] = h->iii_err[r];
+    }
+    for (j = 0; j < 16; ++j)
+        st->foot_contact[j] = (j % 5 == 0) ? IFPC_C(1.0) : IFPC_C(0.0);
+#if NE > 0
+    if (h->phase == IFPC_DOUBLE)
+        pose_mul(st->terms.base_pose, st->terms.ext_pose[st->second_foot], st->foot_contact);
+#endif
+    keep_measured(st, &st->terms);
+    st->phase = h->phase;
+    st->ticks = 0;
+    st->ready = 1;
+    return IFPC_OK;
+}
+
 /* -- introspection ------------------------------------------------------------- */
 
 int ifpc_joint_set(const ifpc_state_t *st, ifpc_joint_set_t which, int *idx)
@@ -1299,6 +1415,7 @@ size_t ifpc_sizeof(ifpc_struct_t which)
     case IFPC_STRUCT_GAINS: return sizeof(ifpc_gains_t);
     case IFPC_STRUCT_REF: return sizeof(ifpc_ref_t);
     case IFPC_STRUCT_OUT: return sizeof(ifpc_out_t);
+    case IFPC_STRUCT_HANDOVER: return sizeof(ifpc_handover_t);
     default: return 0;
     }
 }
@@ -1331,10 +1448,14 @@ typedef struct {
 #define OUT_SCALAR(type, name) FIELD_ROW(ifpc_out_t, type, name, 0, 0)
 #define OUT_VECTOR(type, name, n) FIELD_ROW(ifpc_out_t, type, name, n, 0)
 #define OUT_MATRIX(type, name, nr, nc) FIELD_ROW(ifpc_out_t, type, name, nr, nc)
+#define HANDOVER_SCALAR(type, name) FIELD_ROW(ifpc_handover_t, type, name, 0, 0)
+#define HANDOVER_VECTOR(type, name, n) FIELD_ROW(ifpc_handover_t, type, name, n, 0)
+#define HANDOVER_MATRIX(type, name, nr, nc) FIELD_ROW(ifpc_handover_t, type, name, nr, nc)
 
 static const field_t gains_fields[] = {IFPC_GAINS_FIELDS(GAINS_SCALAR, GAINS_VECTOR, GAINS_MATRIX)};
 static const field_t ref_fields[] = {IFPC_REF_FIELDS(REF_SCALAR, REF_VECTOR, REF_MATRIX)};
 static const field_t out_fields[] = {IFPC_OUT_FIELDS(OUT_SCALAR, OUT_VECTOR, OUT_MATRIX)};
+static const field_t handover_fields[] = {IFPC_HANDOVER_FIELDS(HANDOVER_SCALAR, HANDOVER_VECTOR, HANDOVER_MATRIX)};
 
 int ifpc_layout(ifpc_struct_t which, int i, const char **name, size_t *offset, size_t *size, int *type, int *shape)
 {
@@ -1344,6 +1465,7 @@ int ifpc_layout(ifpc_struct_t which, int i, const char **name, size_t *offset, s
     case IFPC_STRUCT_GAINS: f = gains_fields; n = (int)(sizeof gains_fields / sizeof *f); break;
     case IFPC_STRUCT_REF: f = ref_fields; n = (int)(sizeof ref_fields / sizeof *f); break;
     case IFPC_STRUCT_OUT: f = out_fields; n = (int)(sizeof out_fields / sizeof *f); break;
+    case IFPC_STRUCT_HANDOVER: f = handover_fields; n = (int)(sizeof handover_fields / sizeof *f); break;
     default: return 1;
     }
     if (i < 0 || i >= n)

@@ -29,41 +29,82 @@
  * (x y z rx ry rz), planar rows (x z pitch); matrices are row-major; SI units, rad.
  * The library never allocates, has no mutable globals and bounds its stack: the caller
  * owns every struct (ifpc_state_t holds the memory and all scratch space).
+ *
+ * Names and instances. Every external name of a runtime instance carries its model prefix: the
+ * sources say ifpc_tick, ifpc_state_t, ifpc_la_lu, and the macros below make them
+ * <prefix>_ifpc_tick, <prefix>_ifpc_state_t, <prefix>_ifpc_la_lu (functions and the struct types
+ * sized by the model, for the IFPC_PREFIX in effect where the name is used; the model terms are
+ * the generated <prefix>_terms and <prefix>_terms_t). So the runtime compiled for two generated
+ * folders (the controllers of both feet: generated/<name> and generated/<name>_second, or two
+ * robots) links into one program with no clash: each instance is its own ifpc.c, ifpc_linalg.c
+ * (its private copy of the helpers: the objects of an instance never need another's) and
+ * <prefix>_terms.c. What is the same for every model is declared once and not prefixed: ifpc_real
+ * (all instances of one program share IFPC_REAL), the enums and IFPC_* constants below, the
+ * IFPC_*_FIELDS lists and ifpc_handover_t. A file that uses one instance writes the short names;
+ * a file that uses two declares the second one by defining IFPC_DECLARE_INSTANCE before including
+ * this header again, and then writes the prefixed names (the short ones and IFPC_NJ, IFPC_NE1, ...
+ * follow the IFPC_PREFIX of the moment, the generated <PREFIX>_NJ never change):
+ *
+ *     #define IFPC_PREFIX talos_rf
+ *     #define IFPC_PREFIX_UC TALOS_RF
+ *     #include "ifpc.h"                  // talos_rf_ifpc_state_t, talos_rf_ifpc_tick, ...
+ *     #undef IFPC_PREFIX
+ *     #undef IFPC_PREFIX_UC
+ *     #define IFPC_PREFIX talos_rf_second
+ *     #define IFPC_PREFIX_UC TALOS_RF_SECOND
+ *     #define IFPC_DECLARE_INSTANCE
+ *     #include "ifpc.h"                  // talos_rf_second_ifpc_state_t, talos_rf_second_ifpc_tick, ...
+ *
+ * (with -DIFPC_ROBOT_HEADER, redefine it too). Including ifpc.h again without IFPC_DECLARE_INSTANCE
+ * declares nothing new; each instance is declared once per file.
+ *
+ * Support exchange (walking): ifpc_export writes the memory of one instance, re-expressed about a
+ * new support frame, into a plain ifpc_handover_t; ifpc_import loads it into the instance of the
+ * other foot (same joints, same order). See ifpc_export for the transport of eqs. 4-5 and 20.
  */
 #ifndef IFPC_H
 #define IFPC_H
 
 #include <stddef.h>
 
-#include "ifpc_linalg.h" /* ifpc_real, IFPC_C */
-
-#ifndef IFPC_PREFIX
-#error "compile the IFPC runtime with -DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX> of a generated folder"
-#endif
-#ifndef IFPC_PREFIX_UC
-#error "compile the IFPC runtime with -DIFPC_PREFIX_UC=<PREFIX> (the upper-case prefix of the generated macros)"
-#endif
+#include "ifpc_linalg.h" /* ifpc_real, IFPC_C, IFPC_CAT */
 
 /* 0: an angle-mode-only build, whose tick skips the torques of eq. 13 (out.tau and the memory's tau stay 0). */
 #ifndef IFPC_TORQUE
 #define IFPC_TORQUE 1
 #endif
 
-/* Token pasting helpers. */
-#define IFPC_CAT_(a, b) a##b
-#define IFPC_CAT(a, b) IFPC_CAT_(a, b)
+/* Stringification helpers (IFPC_CAT is ifpc_linalg.h's). */
 #define IFPC_STR_(x) #x
 #define IFPC_STR(x) IFPC_STR_(x)
 
 #ifndef IFPC_ROBOT_HEADER
-/* The generated header, "<prefix>.h" unless given. */
+/* The generated header, "<prefix>.h" (of the IFPC_PREFIX in effect) unless given. */
 #define IFPC_ROBOT_HEADER IFPC_STR(IFPC_PREFIX.h)
 #endif
-#include IFPC_ROBOT_HEADER
 
-#ifdef __cplusplus
-extern "C" {
-#endif
+/* The external names of an instance, "Names and instances" above: <prefix>_ifpc_<name> for the IFPC_PREFIX in effect. */
+#define IFPC_NAME(suffix) IFPC_CAT(IFPC_PREFIX, suffix)
+#define ifpc_gains_t IFPC_NAME(_ifpc_gains_t)
+#define ifpc_ref_t IFPC_NAME(_ifpc_ref_t)
+#define ifpc_out_t IFPC_NAME(_ifpc_out_t)
+#define ifpc_state_t IFPC_NAME(_ifpc_state_t)
+#define ifpc_gains_default IFPC_NAME(_ifpc_gains_default)
+#define ifpc_init IFPC_NAME(_ifpc_init)
+#define ifpc_reset IFPC_NAME(_ifpc_reset)
+#define ifpc_ref_hold IFPC_NAME(_ifpc_ref_hold)
+#define ifpc_tick IFPC_NAME(_ifpc_tick)
+#define ifpc_export IFPC_NAME(_ifpc_export)
+#define ifpc_import IFPC_NAME(_ifpc_import)
+#define ifpc_joint_set IFPC_NAME(_ifpc_joint_set)
+#define ifpc_status_str IFPC_NAME(_ifpc_status_str)
+#define ifpc_sizeof IFPC_NAME(_ifpc_sizeof)
+#define ifpc_layout IFPC_NAME(_ifpc_layout)
+#define ifpc_model_vector IFPC_NAME(_ifpc_model_vector)
+#define ifpc_dim IFPC_NAME(_ifpc_dim)
+/* The generated model-terms struct and hot-path function: <prefix>_terms_t, `<prefix>_terms(theta, dtheta, &terms)`. */
+#define ifpc_terms_t IFPC_NAME(_terms_t)
+#define IFPC_TERMS IFPC_NAME(_terms)
 
 /* A macro of the generated header: IFPC_M(_NJ) is <PREFIX>_NJ. */
 #define IFPC_M(x) IFPC_CAT(IFPC_PREFIX_UC, x)
@@ -77,20 +118,12 @@ extern "C" {
 #define IFPC_PLANAR IFPC_M(_PLANAR)
 /* Total mass, kg. */
 #define IFPC_MASS IFPC_M(_MASS)
-#if IFPC_NE > 0
 /* Extremity count used for array sizes (at least 1, so that no array is empty). */
-#define IFPC_NE1 IFPC_NE
-#else
-#define IFPC_NE1 1
-#endif
+#define IFPC_NE1 (IFPC_NE > 0 ? IFPC_NE : 1)
 /* Rows of the largest stacked linear system: all extremities, or 2 NT in double support. */
 #define IFPC_ROWS_MAX (IFPC_NT * (IFPC_NE1 > 2 ? IFPC_NE1 : 2))
 /* Larger of IFPC_ROWS_MAX and IFPC_NJ: the largest dimension of a linear solve. */
 #define IFPC_SOLVE_MAX (IFPC_ROWS_MAX > IFPC_NJ ? IFPC_ROWS_MAX : IFPC_NJ)
-/* The generated model-terms struct and hot-path function. */
-typedef IFPC_CAT(IFPC_PREFIX, _terms_t) ifpc_terms_t;
-/* `<prefix>_terms(theta, dtheta, &terms)`: every model term of one tick. */
-#define IFPC_TERMS IFPC_CAT(IFPC_PREFIX, _terms)
 
 /* Status of ifpc_init, ifpc_reset and ifpc_tick: >= 0 references were updated, < 0 they were left unchanged. */
 typedef enum {
@@ -98,7 +131,7 @@ typedef enum {
     IFPC_DAMPED = 1,         /* D21_RF (or the double-support system) ill-conditioned: damped solution, uF only approximated */
     IFPC_BAD_INPUT = -1,     /* NaN or Inf in theta, dtheta, base pose or references, or a base / extremity pose that is not a rigid transform (1e-6) */
     IFPC_OUT_OF_LIMITS = -2, /* measured theta outside [THETA_MIN - limit_tol, THETA_MAX + limit_tol] */
-    IFPC_BAD_ARG = -3,       /* NULL pointer, dt <= 0, invalid phase or gains, double support without a second foot */
+    IFPC_BAD_ARG = -3,       /* NULL pointer, dt <= 0, invalid phase or gains, double support without a second foot, a handover not from ifpc_export or of other dimensions */
     IFPC_NOT_READY = -4,     /* ifpc_init / ifpc_reset not called successfully */
     IFPC_NUMERIC = -5,       /* a solve failed or produced NaN/Inf despite finite inputs */
     IFPC_BAD_MODEL = -6      /* the generated model does not fit the controller (see ifpc_init) */
@@ -131,7 +164,8 @@ typedef enum {
     IFPC_STRUCT_STATE = 0, /* ifpc_state_t (opaque: ifpc_layout lists no field) */
     IFPC_STRUCT_GAINS = 1, /* ifpc_gains_t */
     IFPC_STRUCT_REF = 2,   /* ifpc_ref_t */
-    IFPC_STRUCT_OUT = 3    /* ifpc_out_t */
+    IFPC_STRUCT_OUT = 3,   /* ifpc_out_t */
+    IFPC_STRUCT_HANDOVER = 4 /* ifpc_handover_t */
 } ifpc_struct_t;
 
 /* Element type of a struct field, as ifpc_layout reports it. */
@@ -243,6 +277,66 @@ typedef enum {
     VECTOR(ifpc_real, closure_vel, IFPC_NT)     /* double support: twist of the second foot relative to S for dtheta_ref, in B axes (0 when the constraint holds); 0 in single support */ \
     VECTOR(ifpc_real, base_err, IFPC_NT)        /* measured base pose minus the kinematic one (position ; log(R_meas R_kin^T)), S axes; 0 without base pose */
 
+/*
+ * Fields of ifpc_handover_t: the memory one instance hands to another at a support exchange (ifpc_export,
+ * ifpc_import). Model-independent, so that the instances of both feet share the type: the joint arrays hold
+ * IFPC_HANDOVER_NJ reals of which nj are used (the joint order of the generated folders, the same in both),
+ * the 6-row arrays hold nt used rows ((x y z rx ry rz), planar (x z pitch)); no pointers: copy, send or store it.
+ */
+#define IFPC_HANDOVER_FIELDS(SCALAR, VECTOR, MATRIX)                                                                  \
+    SCALAR(unsigned, magic)                     /* IFPC_HANDOVER_MAGIC, written by ifpc_export */                     \
+    SCALAR(int, nj_max)                         /* IFPC_HANDOVER_NJ of the exporter's build */                        \
+    SCALAR(int, nj)                             /* joints of the exporting model (nj entries of each joint array) */  \
+    SCALAR(int, nt)                             /* rows of a wrench of the exporting model (3 or 6) */                \
+    SCALAR(int, phase)                          /* ifpc_phase_t of the exporter's last successful tick (or of its reset) */ \
+    VECTOR(ifpc_real, theta_meas, IFPC_HANDOVER_NJ)  /* theta of the last accepted measurement, rad or m */           \
+    VECTOR(ifpc_real, theta_ref, IFPC_HANDOVER_NJ)   /* references of the last successful tick: the next tick integrates from them */ \
+    VECTOR(ifpc_real, dtheta_ref, IFPC_HANDOVER_NJ)  /* (section 4's semi-implicit Euler, from the previous references) */ \
+    VECTOR(ifpc_real, ddtheta_ref, IFPC_HANDOVER_NJ) /* accelerations of the last successful tick */                  \
+    VECTOR(ifpc_real, tau, IFPC_HANDOVER_NJ)         /* torques of the last successful tick (eq. 13) */              \
+    VECTOR(ifpc_real, h_prev, 6)                /* measured h (eq. 4) of the last tick, about the new support point, in its axes */ \
+    VECTOR(ifpc_real, int_h, 6)                 /* integral of the measured h since reset, transported (angular rows: eq. 5's) */ \
+    VECTOR(ifpc_real, iii_err, 6)               /* integral of iiQ_ref - iiQ since reset (eq. 20's third term), transported */
+
+/* Joints an ifpc_handover_t holds; ifpc_export and ifpc_import return IFPC_BAD_MODEL for a model with more (define
+   it larger for such a model; every file of a program must see the same value, ifpc_import checks nj_max). */
+#ifndef IFPC_HANDOVER_NJ
+#define IFPC_HANDOVER_NJ 64
+#endif
+/* ifpc_handover_t.magic of a handover written by ifpc_export ("IFHX"). */
+#define IFPC_HANDOVER_MAGIC 0x49464858u
+
+/* The memory of a support exchange (ifpc_export, ifpc_import): plain data of a fixed size, the same type for every instance. */
+typedef struct {
+    IFPC_HANDOVER_FIELDS(IFPC_DECLARE_SCALAR, IFPC_DECLARE_VECTOR, IFPC_DECLARE_MATRIX)
+} ifpc_handover_t;
+
+/* Bytes of ifpc_state_t that are the controller's memory (everything before its scratch): a call that returns a status < 0 leaves them unchanged. */
+#define IFPC_STATE_MEMORY_BYTES offsetof(ifpc_state_t, terms)
+
+/* This first inclusion declares the instance of its IFPC_PREFIX (a later one declares another with IFPC_DECLARE_INSTANCE). */
+#define IFPC_DECLARE_INSTANCE
+
+#endif /* IFPC_H */
+
+/* -- one instance: the structs sized by the model and the functions, for the IFPC_PREFIX in effect ---------- */
+#ifdef IFPC_DECLARE_INSTANCE
+#undef IFPC_DECLARE_INSTANCE
+
+#ifndef IFPC_PREFIX
+#error "compile the IFPC runtime with -DIFPC_PREFIX=<prefix> -DIFPC_PREFIX_UC=<PREFIX> of a generated folder"
+#endif
+#ifndef IFPC_PREFIX_UC
+#error "compile the IFPC runtime with -DIFPC_PREFIX_UC=<PREFIX> (the upper-case prefix of the generated macros)"
+#endif
+
+#include IFPC_ROBOT_HEADER
+#include "ifpc_linalg.h" /* the helpers of this prefix */
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* Gains and options, diagonal gain matrices stored as vectors; fill with ifpc_gains_default, then adjust. */
 typedef struct {
     IFPC_GAINS_FIELDS(IFPC_DECLARE_SCALAR, IFPC_DECLARE_VECTOR, IFPC_DECLARE_MATRIX)
@@ -314,9 +408,6 @@ typedef struct {
     ifpc_real cm[IFPC_NT * IFPC_NJ];     /* closure matrix of the second foot (double support) */
 } ifpc_state_t;
 
-/* Bytes of ifpc_state_t that are the controller's memory (everything before its scratch): a call that returns a status < 0 leaves them unchanged. */
-#define IFPC_STATE_MEMORY_BYTES offsetof(ifpc_state_t, terms)
-
 /* Fills g with the default gains: critically damped PDs at 10 rad/s, a triple pole at 5 rad/s for the force PID, rcond thresholds 1e-3 / 2e-3; joint-limit avoidance in bands of 10 % of each joint's range (IFPC_LIMIT_BAND, IFPC_LIMIT_KP, IFPC_LIMIT_WEIGHT); redundancy resolved in the metric D11 + diag(IFPC_ARMATURE). */
 void ifpc_gains_default(ifpc_gains_t *g);
 
@@ -332,6 +423,48 @@ void ifpc_ref_hold(const ifpc_state_t *st, ifpc_ref_t *ref);
 /* One control tick from the measured theta[NJ], dtheta[NJ] and optional measured base pose base_pose[16] (B in S, NULL if none); fills out and returns out->status. */
 int ifpc_tick(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_real *theta, const ifpc_real *dtheta,
               const ifpc_real *base_pose, const ifpc_ref_t *ref, ifpc_out_t *out);
+
+/*
+ * Support exchange, step 1 (walking: the support passes to the other foot, whose instance takes over). Writes the
+ * memory of st into h, re-expressed about the new support frame S', whose pose in the support frame S of st is
+ * pose[16] (4 x 4 homogeneous, row-major: rotation R, the axes of S' in S, and origin p of S' in S; NULL: S' = S,
+ * a plain copy). The joint quantities (theta_meas, the references theta_ref and dtheta_ref, the last ddtheta_ref
+ * and tau: the joint order is the same in both folders) and the phase are copied. The 6-row quantities are momenta
+ * about the support point, or their integrals. h_S = (l ; L_RF), eq. 4, is the linear momentum l = m_T dr_G and
+ * the angular momentum about RF, the origin of S; about another point P' its angular rows are
+ * L_P' = L_RF + (RF - P') x l, the linear ones do not change. With P' = p and in the axes of S':
+ *     h'_lin = R^T h_lin,        h'_ang = R^T (h_ang - p x h_lin).
+ * Both feet are on the ground at an exchange: S and S' are inertial, the map is constant and linear, so integrals
+ * over time move by the same map with the integral of the linear rows in place of l:
+ *     (int h)'_lin = R^T (int h)_lin,        (int h)'_ang = R^T ((int h)_ang - p x (int h)_lin),
+ * the angular rows being those of eq. 5 (iiQ: int_0^t (r_RF,G x m_T dr_RF,G + L_G) dtau), and this is exactly what
+ * the runtime would have summed about P' (its trapezoidal sums are linear too); the measured h of the last tick
+ * (the first term of the next trapezoid) moves as h. eq. 20's third term, iiiQ = int (iiQ_ref - iiQ) dt, moves
+ * the same way, its linear rows int m_T (r_G,ref - r_G) dt (a difference of points: rotated only) in place of
+ * (int h)_lin: the error of the angular rows about P' is that about RF plus (RF - P') x int (l_ref - l) dt, and
+ * int_0^t (l_ref - l) dt is the linear rows' error m_T (r_G,ref - r_G) when the references are consistent (the
+ * linear rows of iiQ_ref integrate those of iQ_ref) and that error was 0 at reset (ifpc_ref_hold's iiQ): then the
+ * transport is exact up to the integration error of the sums, as for a motion generator that re-expresses its own
+ * references about P' the same way. Planar models (rows x z pitch): a pose in the plane (a rotation about y; the
+ * y of p plays no part). Returns IFPC_OK, IFPC_BAD_ARG (NULL st or h), IFPC_NOT_READY (no successful ifpc_reset or
+ * ifpc_import), IFPC_BAD_INPUT (pose not finite, not a rigid transform or, planar, not in the plane) or
+ * IFPC_BAD_MODEL (NJ > IFPC_HANDOVER_NJ); h is written only on IFPC_OK.
+ */
+int ifpc_export(const ifpc_state_t *st, const ifpc_real *pose, ifpc_handover_t *h);
+
+/*
+ * Support exchange, step 2: loads the memory h (of ifpc_export on the instance of the other foot, about this
+ * instance's support frame) into st, prepared by ifpc_init. The references, the integrals and the phase are h's;
+ * what depends on this instance's model is recomputed at h's theta_meas: the CoM and the extremity poses that
+ * ifpc_ref_hold reads and, in double support, the contact pose of the second foot in S that the drift correction
+ * (gains.kC_p) holds, which is where the foot is now; the tick count restarts. The next tick integrates from h's
+ * references and sums on from h's integrals, as the exporter's next tick would have. Returns IFPC_OK,
+ * IFPC_BAD_ARG (NULL, h not written by ifpc_export or of another nj, nt or IFPC_HANDOVER_NJ, an invalid phase,
+ * double support without a second foot), IFPC_NOT_READY (no ifpc_init), IFPC_BAD_INPUT (NaN or Inf in h),
+ * IFPC_OUT_OF_LIMITS (theta_meas beyond IFPC_LIMIT_TOL), IFPC_NUMERIC (the model terms at theta_meas fail) or
+ * IFPC_BAD_MODEL (NJ > IFPC_HANDOVER_NJ); on a status < 0 the memory of st is unchanged.
+ */
+int ifpc_import(ifpc_state_t *st, const ifpc_handover_t *h);
 
 /* Joint index set `which` from ifpc_init (ifpc_joint_set_t) into idx[NJ]; returns its count, or -1 for a bad argument. */
 int ifpc_joint_set(const ifpc_state_t *st, ifpc_joint_set_t which, int *idx);
@@ -357,4 +490,4 @@ int ifpc_dim(ifpc_dim_t which);
 }
 #endif
 
-#endif /* IFPC_H */
+#endif /* IFPC_DECLARE_INSTANCE */

@@ -5,13 +5,21 @@
  * Matrices are dense and row-major: element (r, c) of an R x C matrix is a[r * C + c].
  * No allocation, no global state, no recursion; every loop is bounded by the sizes
  * or by a fixed iteration count.
+ *
+ * Names: compiled with -DIFPC_PREFIX=<prefix>, as the runtime always is, every function below is the
+ * external symbol <prefix>_ifpc_la_<name> (the macros after the types map the names the sources use,
+ * ifpc_la_lu -> <prefix>_ifpc_la_lu): each runtime instance links its own copy of these helpers, so
+ * that the instances of several generated folders (the controllers of both feet, or a float and a
+ * double one) link into one program. Without IFPC_PREFIX the functions keep their plain names. The
+ * prototypes stand outside the include guard: including this header again after a change of
+ * IFPC_PREFIX (as ifpc.h does for a second instance, IFPC_DECLARE_INSTANCE) declares that prefix's.
  */
 #ifndef IFPC_LINALG_H
 #define IFPC_LINALG_H
 
-#ifdef __cplusplus
-extern "C" {
-#endif
+/* Token pasting (shared with ifpc.h): IFPC_CAT(a, b) is ab after the expansion of a and b. */
+#define IFPC_CAT_(a, b) a##b
+#define IFPC_CAT(a, b) IFPC_CAT_(a, b)
 
 /*
  * The real type of the runtime, ifpc_real: double, or float when compiled with -DIFPC_REAL=float
@@ -69,12 +77,39 @@ typedef IFPC_REAL ifpc_real;
 /* Scratch ints needed by ifpc_la_solve_damped for an m x n matrix. */
 #define IFPC_LA_SOLVE_IWORK(m, n) ((m) > (n) ? (m) : (n))
 
+/* Scratch reals needed by ifpc_la_gram_solve_damped for a q x q Gram matrix. */
+#define IFPC_LA_GRAM_WORK(q) ((q) * (q) + 3 * (q))
+
 /* Result of ifpc_la_solve_damped. */
 typedef struct {
     ifpc_real rcond;/* estimated reciprocal condition number of A (1-norm based), 0 when singular */
     ifpc_real lambda;  /* damping used (0: exact solve) */
     int damped;     /* 1 when the damped least-squares branch was taken */
 } ifpc_la_info_t;
+
+#ifdef IFPC_PREFIX
+/* The names of the functions below: <prefix>_ifpc_la_<name>, for the IFPC_PREFIX in effect where they are used. */
+#define ifpc_la_lu IFPC_CAT(IFPC_PREFIX, _ifpc_la_lu)
+#define ifpc_la_lu_solve IFPC_CAT(IFPC_PREFIX, _ifpc_la_lu_solve)
+#define ifpc_la_chol IFPC_CAT(IFPC_PREFIX, _ifpc_la_chol)
+#define ifpc_la_chol_solve_l IFPC_CAT(IFPC_PREFIX, _ifpc_la_chol_solve_l)
+#define ifpc_la_chol_solve IFPC_CAT(IFPC_PREFIX, _ifpc_la_chol_solve)
+#define ifpc_la_norm1 IFPC_CAT(IFPC_PREFIX, _ifpc_la_norm1)
+#define ifpc_la_lu_inv_norm1 IFPC_CAT(IFPC_PREFIX, _ifpc_la_lu_inv_norm1)
+#define ifpc_la_chol_inv_norm1 IFPC_CAT(IFPC_PREFIX, _ifpc_la_chol_inv_norm1)
+#define ifpc_la_solve_damped IFPC_CAT(IFPC_PREFIX, _ifpc_la_solve_damped)
+#define ifpc_la_gram_solve_damped IFPC_CAT(IFPC_PREFIX, _ifpc_la_gram_solve_damped)
+#define ifpc_la_gemv IFPC_CAT(IFPC_PREFIX, _ifpc_la_gemv)
+#define ifpc_la_so3_log IFPC_CAT(IFPC_PREFIX, _ifpc_la_so3_log)
+#define ifpc_la_all_finite IFPC_CAT(IFPC_PREFIX, _ifpc_la_all_finite)
+#endif
+
+#endif /* IFPC_LINALG_H */
+
+/* The functions (declared for the current IFPC_PREFIX at each inclusion; see "Names" above). */
+#ifdef __cplusplus
+extern "C" {
+#endif
 
 /* LU factorisation with partial pivoting of the n x n matrix a, in place (L below the diagonal, U above, 1 / U_kk on the diagonal); piv[n] receives the row swaps; returns 0, or 1 if a pivot is exactly zero. */
 int ifpc_la_lu(int n, ifpc_real *a, int *piv);
@@ -127,9 +162,6 @@ int ifpc_la_solve_damped(int m, int n, const ifpc_real *a, const ifpc_real *b, i
 int ifpc_la_gram_solve_damped(int q, const ifpc_real *f, const ifpc_real *b, ifpc_real *y, ifpc_real rcond_min,
                               ifpc_real *w, ifpc_la_info_t *info);
 
-/* Scratch reals needed by ifpc_la_gram_solve_damped for a q x q Gram matrix. */
-#define IFPC_LA_GRAM_WORK(q) ((q) * (q) + 3 * (q))
-
 /* y[m] = A x for the m x n matrix a and x[n]. */
 void ifpc_la_gemv(int m, int n, const ifpc_real *a, const ifpc_real *x, ifpc_real *y);
 
@@ -142,5 +174,3 @@ int ifpc_la_all_finite(int n, const ifpc_real *x);
 #ifdef __cplusplus
 }
 #endif
-
-#endif /* IFPC_LINALG_H */

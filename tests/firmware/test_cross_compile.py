@@ -20,6 +20,7 @@ from bundled import REPO, ROBOTS
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from firmware import elf  # noqa: E402
 from firmware.loops import have_clang, runtime_loops  # noqa: E402
 from firmware.rules import check_rules  # noqa: E402
 from firmware.stack import find_cycle, worst_stack  # noqa: E402
@@ -182,3 +183,46 @@ def test_runtime_source_recursion_is_caught(cache):
     rules = check_rules([obj], [], [src], [cache], [])
     assert any(v.rule is Rule.RECURSION and v.where == SOURCE and v.detail.startswith("f -> f") for v in rules.violations), \
         rules.violations
+
+
+# -- two instances in one image ---------------------------------------------------------------------------------
+
+PAIR = ("talos_rf", "talos_rf_second")   # the controllers of both feet (runtime/c/ifpc.h, "Names and instances")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (REPO / "generated" / PAIR[1] / "MANIFEST.json").is_file(), reason=f"generated/{PAIR[1]} not committed yet")
+def test_two_instances_in_one_image_obey_the_firmware_rules(tmp_path):
+    """firmware/cross_compile.py --pair: both feet's controllers in one image, every rule on each instance, no external
+    symbol defined twice, both ticks and the support exchange linked (and measured)."""
+    out = tmp_path / "pair"
+    res = subprocess.run([sys.executable, str(SCRIPT), "--pair", *PAIR, "--real", "double", "--build", str(out / "build"),
+                          "--json", str(out / "report.json")], capture_output=True, text=True)
+    print(res.stdout)
+    assert res.returncode == 0, res.stdout[-6000:] + res.stderr[-3000:]
+    (b,) = json.loads((out / "report.json").read_text())["builds"]
+    assert b["robot"] == "+".join(PAIR) and b["ok"] and not b["violations"], b["violations"]
+    assert all(b["checks"][rule.value] for rule in Rule)
+    assert b["runtime_size"]["objects"] == 4 and b["runtime_size"]["data"] == 0 and b["runtime_size"]["bss"] == 0
+    for name in PAIR:
+        for entry in ("ifpc_tick", "ifpc_init", "ifpc_reset", "ifpc_export", "ifpc_import"):
+            assert b["stack"][f"{name}_{entry}"]["with_library"] > 0, (name, entry)
+        assert b["loops"][name]["runtime"]["constant"] > 0
+    assert b["stack"]["worst"] == max(b["stack"][f"{n}_ifpc_tick"]["with_library"] for n in PAIR)
+    assert b["structs"]["state_a"] > 0 and b["structs"]["state_b"] > 0 and b["structs"]["handover"] > 0
+    assert b["checks"]["fits_flash"] and b["checks"]["fits_ram"]
+
+
+def test_a_clash_between_instances_is_caught(tmp_path, monkeypatch):
+    """The pair build's check finds an external symbol two objects define (the runtime compiled twice with one prefix)."""
+    from firmware import image
+
+    monkeypatch.setenv("IFPC_CACHE_DIR", str(tmp_path / "cache"))
+    folder = REPO / "generated" / "hrp2_sagittal"
+    a = image.compile_instance(folder, "double", tmp_path / "a", label=True)
+    assert image.duplicate_definitions(a.objs) == []
+    assert all(s.name.startswith("hrp2_sagittal_ifpc_") for o in a.rt for s in elf.nm(o.obj) if s.type in image.GLOBAL_DEFINED)
+    again = [o for o in image.compile_instance(folder, "double", tmp_path / "b", label=True).rt]
+    found = image.duplicate_definitions(a.rt + again)
+    assert found and all(v.rule is Rule.GLOBALS for v in found)
+    assert any("'hrp2_sagittal_ifpc_tick'" in v.detail for v in found)

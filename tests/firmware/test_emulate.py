@@ -90,7 +90,7 @@ def test_float_tick_runs_single_precision_and_fits_the_period(robot, runs):
     for t in r.ticks:
         assert t.instructions > 0 and "other" not in t.instr_by_class, t.instr_by_class
         assert not [f for f in t.functions if E.soft_double(f) or f in ("sin", "cos", "sqrt", "atan2")], sorted(t.functions)
-        assert f"{r.name}_terms" in t.functions and "ifpc_tick" in t.functions
+        assert f"{r.name}_terms" in t.functions and f"{r.name}_ifpc_tick" in t.functions   # the runtime's names carry the prefix
         assert t.cycles_low <= t.cycles <= t.cycles_high
         assert 0 < t.stack < E.STACK_SIZE
         # the float tick, every solve damped included, takes under half of a 5 ms period at 168 MHz

@@ -91,7 +91,7 @@ def test_stack_is_bounded(tmp_path):
             where, size, kind = line.split("\t")
             frames[where.rsplit(":", 1)[-1]] = (int(size), kind)
     assert all(kind in ("static", "dynamic,bounded") for _, kind in frames.values()), frames
-    assert frames["ifpc_tick"][0] < 2048, frames["ifpc_tick"]
+    assert frames["talos_rf_ifpc_tick"][0] < 2048, frames["talos_rf_ifpc_tick"]  # runtime symbols carry the model prefix
     assert max(size for size, _ in frames.values()) < 2048, frames
 
 
