@@ -38,8 +38,8 @@ from ifpc.runtime.curves import Blend, Constant, Moved
 from ifpc.runtime.planning import Unstandable, planned_angular_momentum
 from ifpc.runtime.references import ExtremityPlan, Scenario, controller_reference
 from ifpc.sim.harness import Command, Harness, posture_hold
-from ifpc.sim.scenarios import (RunResult, ScenarioError, _check_statics, _config_of, _folder, evaluate, sim_spec,
-                                 static_torques)
+from ifpc.sim.scenarios import (RunResult, ScenarioError, _check_statics, _config_of, _folder, _json_default, evaluate,
+                                 sim_spec, static_torques)
 from ifpc.sim.world import WorldOptions, build_world
 
 __all__ = ["run_walk", "WALK_OPTIONS"]
@@ -346,7 +346,7 @@ def run_walk(name: str, out=None, *, robot=None, folder=None, steps: int | None 
         log.write_csv(outp / "log.csv")
         figures = _plots(log, plan, soles, outp)
         metrics["checks"] = [{"name": n, "pass": ok, "value": v} for n, ok, v in checks]
-        (outp / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json))
+        (outp / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json_default))
         desc = (f"{m1.name} walks {motion['steps']} steps of {float(motion['step_length']):g} m, "
                 f"{float(motion['step_time']):g} s single support, {float(motion['double_time']):g} s double support, "
                 f"stance {kw['step_width']:.3f} m, CoM at {kw['com_height']:.3f} m (ZMP preview control); "
@@ -433,11 +433,3 @@ def _plots(log, plan, soles, outp: Path) -> list[str]:
     fig.savefig(outp / "walk_zmp.png", dpi=110)
     plt.close(fig)
     return ["walk_top.png", "walk_zmp.png"]
-
-
-def _json(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)

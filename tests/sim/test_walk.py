@@ -10,33 +10,9 @@ import numpy as np
 import pytest
 
 from ifpc.cli import main
-from ifpc.derive.config import erd_share_dir
 
 pytestmark = pytest.mark.sim
 
-#: a humanoid config no scenario tunes: the required keys and second_foot only (sole from the foot's collision
-#: geometry, posture solved)
-MINIMAL = """\
-name = "talos_min"
-model = "{model}"
-support_frame = "right_sole_link"
-base_frame = "base_link"
-planar = false
-locked = {{ gripper_left_joint = 0.0, gripper_right_joint = 0.0 }}
-second_foot = "left_foot"
-
-[[extremity]]
-name = "left_foot"
-frame = "left_sole_link"
-
-[[extremity]]
-name = "right_hand"
-frame = "gripper_right_base_link"
-
-[[extremity]]
-name = "left_hand"
-frame = "gripper_left_base_link"
-"""
 
 #: the log.csv columns the issue spells out (a contract)
 COLUMNS = ("support", "com_x", "com_y", "com_z", "zmp_x", "zmp_y", "zmp_x_ref", "zmp_y_ref", "rf_x", "rf_y", "lf_x", "lf_y")
@@ -77,10 +53,8 @@ def test_talos_walks_two_steps(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_config_the_test_writes_walks(tmp_path, capsys):
-    cfg = tmp_path / "robot.toml"
-    cfg.write_text(MINIMAL.format(model=erd_share_dir() / "talos_data/robots/talos_reduced.urdf"))
-    rc, err, m = _run(tmp_path, capsys, "walk", "--robot", cfg, "--steps", "2")
+def test_a_config_the_test_writes_walks(tmp_path, capsys, minimal_config):
+    rc, err, m = _run(tmp_path, capsys, "walk", "--robot", minimal_config, "--steps", "2")
     assert rc == 0 and all(c["pass"] for c in m["checks"]), (err, m and m["checks"])
     assert m["steps"] == 2 and m["stance_slip_max"] < 0.003
 
