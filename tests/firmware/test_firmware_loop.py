@@ -22,7 +22,7 @@ EXAMPLE = REPO / "examples" / "firmware_loop"
 # case -> (scenario, generated folders of its instances, what is recorded)
 # Talos one foot: the first 5 s (double support, the switch to single support at 2 s, the foot lift, the
 # start of the CoM ellipse and of the hand circles); the paper scenario in full (18 s); the walk shortened
-# to 2 steps (5.9 s: 1181 ticks, two support exchanges, right -> left -> right).
+# to 2 steps (6.0 s: 1201 ticks, two support exchanges, right -> left -> right).
 CASES = {
     "hrp2_sagittal": ("paper", ("hrp2_sagittal",), {"duration": None}),
     "talos_rf": ("talos-one-foot", ("talos_rf",), {"duration": 5.0}),

@@ -59,6 +59,14 @@ def test_a_config_the_test_writes_walks(tmp_path, capsys, minimal_config):
     assert m["steps"] == 2 and m["stance_slip_max"] < 0.003
 
 
+@pytest.mark.slow
+def test_a_config_the_test_writes_walks_ten_steps(tmp_path, capsys, minimal_config):
+    """The whole default walk (10 steps of 0.15 m) on the config no scenario tunes: every check."""
+    rc, err, m = _run(tmp_path, capsys, "walk", "--robot", minimal_config)
+    assert rc == 0 and all(c["pass"] for c in m["checks"]), (err, m and m["checks"])
+    assert m["steps"] == 10 and 9 * 0.15 * 0.8 <= m["distance"] <= 10 * 0.15
+
+
 def test_walk_refuses_what_it_cannot_do(tmp_path, capsys):
     rc, err, m = _run(tmp_path, capsys, "walk", "--robot", "simple_humanoid")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "WAIST_P needs -79.6 N m at rest" in err
