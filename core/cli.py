@@ -250,10 +250,10 @@ def cmd_sim(args) -> int:
     kind = registry.get(args.scenario).kind
     try:
         if kind == "walk":
-            if args.mode != "angle" or args.video or faults.sensing or faults.pushes or args.mass_error or args.com_error:
-                raise ScenarioError(f"scenario '{args.scenario}' runs in angle mode, without --video or faults")
+            if args.mode != "angle" or faults.sensing or faults.pushes or args.mass_error or args.com_error:
+                raise ScenarioError(f"scenario '{args.scenario}' runs in angle mode, without faults")
             res = run_walk(args.scenario, args.out, robot=args.robot, folder=folder, duration=args.duration,
-                           progress=not args.quiet, mu=args.mu, settle=args.settle, **walk)
+                           progress=not args.quiet, mu=args.mu, settle=args.settle, video=args.video, **walk)
         elif walk:
             raise ScenarioError(f"--{next(iter(walk)).replace('_', '-')} is for a walk; scenario '{args.scenario}' is not one")
         else:

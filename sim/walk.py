@@ -268,7 +268,7 @@ def _second_folder(model) -> Path:
 def run_walk(name: str, out=None, *, robot=None, folder=None, steps: int | None = None,
              step_length: float | None = None, step_time: float | None = None, duration: float | None = None,
              progress: bool = True, write: bool = True, mu: float = 1.0, timestep: float = 0.0005,
-             settle: float | None = None) -> RunResult:
+             settle: float | None = None, video: bool = False) -> RunResult:
     """Plan, check and simulate a walk of registered scenario `name` (kind "walk"); write its outputs to `out`."""
     from ifpc import registry
     from ifpc.runtime import load
@@ -315,8 +315,17 @@ def run_walk(name: str, out=None, *, robot=None, folder=None, steps: int | None 
         raise ScenarioError(f"--duration must be in (0, {plan.duration:g}] s for this walk, got {duration}")
 
     spec = sim_spec(defn, m1, config)
-    options = WorldOptions(timestep=timestep, mu=mu, feet=spec.feet, servo=spec.servo, servo_inertia="feet")
+    options = WorldOptions(timestep=timestep, mu=mu, feet=spec.feet, servo=spec.servo, servo_inertia="feet",
+                           visual_meshes=video)
     world = build_world(config, m1.joint_names, options=options, posture=theta0)
+    recorder = None
+    if video:
+        from ifpc.sim.video import VideoRecorder
+
+        if out is None:
+            raise ScenarioError("--video needs --out")
+        Path(out).mkdir(parents=True, exist_ok=True)
+        recorder = VideoRecorder(world, Path(out) / "video.mp4", control_dt=defn.dt)  # fails early and clearly
     _check_statics(name, m1, static_torques(m1, theta0, (r1.sole, r1.second_sole), r1.second_foot, mu), world)
     h = Harness(world, control_dt=defn.dt, frames={e.name: f"ifpc_ext_{e.name}" for e in config.extremities})
     h.reset(theta0)
@@ -327,7 +336,15 @@ def run_walk(name: str, out=None, *, robot=None, folder=None, steps: int | None 
              "left": _Side(m2, Controller(m2.folder, defn.dt), m2.manifest.robot.second_foot, m2.manifest.robot.sole,
                            m2.manifest.robot.second_sole)}
     policy = _WalkPolicy(plan, sides, world, theta0, defn.dt, float(m1.mass), float(r1.g0))
-    log = h.run(policy, T, progress=f"ifpc sim {name}" if progress else False)
+    def filmed(t, s):
+        recorder.maybe_capture(t, s, zmp_ref=plan.zmp(t)[0] - s.rf[:2])  # the desired ZMP relative to RF
+        return policy(t, s)
+
+    try:
+        log = h.run(policy if recorder is None else filmed, T, progress=f"ifpc sim {name}" if progress else False)
+    finally:
+        if recorder is not None:
+            recorder.close()
 
     metrics = compute_metrics(log, windows={"walk": (0.0, T)}, polygons=None, planar=False,
                               extra={"settle": settle, "timestep": timestep, "control_dt": defn.dt, "mu": mu})
@@ -352,8 +369,13 @@ def run_walk(name: str, out=None, *, robot=None, folder=None, steps: int | None 
                 f"stance {kw['step_width']:.3f} m, CoM at {kw['com_height']:.3f} m (ZMP preview control); "
                 f"simulated {T:g} s of {plan.duration:g} s; two controllers ({m1.name}, {m2.name}) exchanged "
                 f"{len(policy.exchanges)} times.")
+        notes = []
+        if recorder is not None:
+            from ifpc.sim.video import LEGEND
+            notes.append(f"[video.mp4](video.mp4): {recorder.frames} frames at {recorder.fps} fps, offscreen "
+                         f"(MuJoCo renderer), following the CoM; {LEGEND}.")
         write_report(outp, title=f"ifpc sim {name} ({m1.name})", description=desc, metrics=metrics,
-                     figures=figures, notes=[], checks=checks, faults=[])
+                     figures=figures, notes=notes, checks=checks, faults=[])
     if progress:
         print("\n".join(summary_lines(f"ifpc sim {name}", metrics, checks, outp)))
     return RunResult(name, outp, log, metrics, checks, [])

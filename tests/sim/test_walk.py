@@ -67,6 +67,17 @@ def test_a_config_the_test_writes_walks_ten_steps(tmp_path, capsys, minimal_conf
     assert m["steps"] == 10 and 9 * 0.15 * 0.8 <= m["distance"] <= 10 * 0.15
 
 
+@pytest.mark.slow
+def test_walk_video(tmp_path, capsys):
+    """`--video` on a walk: the robot's meshes and the overlays, one frame per 40 ms."""
+    rc, err, m = _run(tmp_path, capsys, "talos-walk", "--steps", "1", "--duration", "1", "--video")
+    if rc == 2 and "--video:" in err:  # no offscreen rendering or encoder here (one line, tested elsewhere)
+        pytest.skip(err.strip())
+    assert m is not None, err
+    assert (tmp_path / "o" / "video.mp4").stat().st_size > 10_000
+    assert "[video.mp4](video.mp4): 26 frames at 25 fps" in (tmp_path / "o" / "report.md").read_text()  # t = 0 to 1 s
+
+
 def test_walk_refuses_what_it_cannot_do(tmp_path, capsys):
     rc, err, m = _run(tmp_path, capsys, "walk", "--robot", "simple_humanoid")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "WAIST_P needs -79.6 N m at rest" in err
