@@ -21,6 +21,22 @@ PLANAR_ROWS = (0, 2, 4)
 """(x, z, pitch about y): the rows of a 6D (x, y, z, rx, ry, rz) vector that a sagittal model keeps."""
 
 
+def as_six(v) -> np.ndarray:
+    """A copy of a wrench or twist with nt rows (or an nt x n matrix of them) as its 6 rows: a planar one's
+    rows embedded at PLANAR_ROWS, the others zero."""
+    v = np.array(v, dtype=float)
+    if v.shape[0] == 6:
+        return v
+    out = np.zeros((6,) + v.shape[1:])
+    out[list(PLANAR_ROWS)] = v
+    return out
+
+
+def as_rows(v6, nt: int) -> np.ndarray:
+    """The nt rows of a 6-row quantity (planar, nt = 3: x, z, pitch)."""
+    return v6 if nt == 6 else np.asarray(v6)[list(PLANAR_ROWS)]
+
+
 @dataclass(frozen=True)
 class Sole:
     """A sole rectangle in its own frame (x_back < x_front, y_right < y_left), metres (paper Fig. 3)."""
@@ -34,6 +50,11 @@ class Sole:
 
     def as_dict(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in self.KEYS}
+
+    @property
+    def centre(self) -> np.ndarray:
+        """(x, y) of the rectangle's centre in the sole frame, m."""
+        return np.array([0.5 * (self.x_front + self.x_back), 0.5 * (self.y_left + self.y_right)])
 
     def mirrored(self) -> Sole:
         """The other foot's sole: this one mirrored in y (x-z plane symmetry)."""

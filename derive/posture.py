@@ -76,7 +76,7 @@ def solve_posture(config: RobotConfig, tree, model, r_fid: int, l_fid: int | Non
     for name, j in joints.items():
         q[qidx[name]] = neutral(j.lower, j.upper)
     sole = tree.stance.sole
-    centre = np.zeros(2) if sole is None else np.array([(sole.x_front + sole.x_back) / 2, (sole.y_left + sole.y_right) / 2])
+    centre = np.zeros(2) if sole is None else sole.centre
     target_com = np.array([centre[0], width / 2 if l_fid is not None else centre[1]])
 
     root = model.inertias[0]   # the file's root link, fixed to the universe: centerOfMass leaves it out

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ifpc.bundled import generated_folder
-from ifpc.conventions import PLANAR_ROWS
+from ifpc.conventions import as_rows, as_six
 from ifpc.manifest import Manifest
 
 from .build import BuildError, build_shared, folder_hash
@@ -130,18 +130,14 @@ class Model:
         T_sb, J_b = self.base_pose(theta)
         ext = self.extremity(name, theta, np.zeros(self.nj))
         T = T_sb @ ext.pose
-        rows = list(range(6)) if self.nt == 6 else list(PLANAR_ROWS)
-        J = np.zeros((6, self.nj))
-        J[rows] = J_b
-        Je = np.zeros((6, len(ext.joints)))
-        Je[rows] = ext.jac
+        J, Je = as_six(J_b), as_six(ext.jac)
         # v_E = v_B + w_B x (p_E - p_B) + R_SB ^Bv_E,  w_E = w_B + R_SB ^Bw_E  (section 3.1: ^B xi = xi - xi_B)
         r = T[:3, 3] - T_sb[:3, 3]
         J[:3] -= np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]]) @ J[3:]
         R = T_sb[:3, :3]
         J[:3, ext.joints] += R @ Je[:3]
         J[3:, ext.joints] += R @ Je[3:]
-        return T, J[rows]
+        return T, as_rows(J, self.nt)
 
     def terms(self, theta, dtheta) -> dict[str, np.ndarray]:
         """Every term from the combined `<prefix>_terms` hot path, by struct field name."""

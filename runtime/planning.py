@@ -87,6 +87,13 @@ def second_foot(model) -> str | None:
     return model.manifest.robot.second_foot
 
 
+def held(model, theta, names) -> dict[str, ExtremityPlan]:
+    """Plans that hold extremities `names` where `theta` puts them, in B (what a motion does not move)."""
+    zero = np.zeros(model.nj)
+    poses = {n: model.extremity(n, theta, zero).pose for n in names}
+    return {n: ExtremityPlan("B", Constant(tuple(T[:3, 3])), T[:3, :3].copy()) for n, T in poses.items()}
+
+
 def hands(model) -> list[str]:
     """The extremities a scenario moves in B: every one but the second foot."""
     return [n for n in model.extremity_names if n != second_foot(model)]
@@ -206,7 +213,7 @@ def build(defn: registry.ScenarioDef, model, config=None, theta0=None, *, scale:
     com = Constant(tuple(r0))
     if "com_to_support" in motion:
         a, b = motion["com_to_support"]
-        centre = np.array([0.5 * (sole.x_front + sole.x_back), 0.5 * (sole.y_left + sole.y_right), r0[2]])
+        centre = np.array([*sole.centre, r0[2]])
         com = com + Blend(tuple(centre - r0), float(a), float(b))
     com = com + _ellipse(motion["com_ellipse"], com_k, centred)
 
@@ -242,10 +249,7 @@ def build(defn: registry.ScenarioDef, model, config=None, theta0=None, *, scale:
             lift = s["lift"] * k
             plans[foot] = ExtremityPlan("S", Constant(tuple(lf[:3, 3])) + Blend((0.0, 0.0, lift), s["t0"], s["t1"]),
                                         lf[:3, :3].copy())
-    for n in model.extremity_names:  # what the motion does not move is held where it starts (in B)
-        if n not in plans:
-            pose = model.extremity(n, theta0, zero).pose
-            plans[n] = ExtremityPlan("B", Constant(tuple(pose[:3, 3])), pose[:3, :3].copy())
+    plans.update(held(model, theta0, [n for n in model.extremity_names if n not in plans]))
     phases = tuple((float(t), str(ph)) for t, ph in motion["phases"])
     return Scenario(name=defn.name, robot=model.name, duration=defn.duration, dt=defn.dt, mass=float(model.mass),
                     planar=model.planar, com=com, extremities=plans, phases=phases, sole=sole, second_sole=second,

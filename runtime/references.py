@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ifpc.conventions import G0, PLANAR_ROWS, Sole, zmp_from_wrench
+from ifpc.conventions import G0, PLANAR_ROWS, Sole, as_six, zmp_from_wrench
 
 from .controller import Reference
 from .curves import Curve, ramp
@@ -296,18 +296,6 @@ def extremity_in_base(e: ExtremityRef, base_pose, base_twist=None, base_acc=None
     )
 
 
-def _six(x, planar: bool) -> np.ndarray | None:
-    """A twist given with nt rows (planar: x, z, pitch) as 6 rows."""
-    if x is None:
-        return None
-    x = np.asarray(x, dtype=float)
-    if planar and x.shape == (3,):
-        out = np.zeros(6)
-        out[list(PLANAR_ROWS)] = x
-        return out
-    return x
-
-
 def controller_reference(ref: MotionRef, model, theta=None, dtheta=None, *, base_pose=None, base_twist=None,
                          base_acc=None, posture=None):
     """The `ifpc.runtime.controller.Reference` of one tick from a MotionRef.
@@ -351,3 +339,8 @@ def controller_reference(ref: MotionRef, model, theta=None, dtheta=None, *, base
         posture = ref.posture
     return Reference(Q=np.array(ref.Q_inertial), iQ=np.array(ref.iQ), iiQ=np.array(ref.iiQ), ext_pose=pose,
                      ext_vel=vel, ext_acc=acc, posture=np.asarray(posture, dtype=float).copy(), phase=ref.phase)
+
+
+def _six(x, planar: bool) -> np.ndarray | None:
+    """A twist given with nt rows (planar: x, z, pitch) as 6 rows."""
+    return None if x is None else as_six(x) if planar else np.asarray(x, dtype=float)

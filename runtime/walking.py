@@ -259,11 +259,6 @@ def _knot_curve(times: np.ndarray, values: np.ndarray, t) -> np.ndarray:
     return values[i] + (values[i + 1] - values[i]) * smoothstep(u)[0][:, None]
 
 
-def _centre(sole: Sole) -> np.ndarray:
-    """The centre (x, y) of a sole rectangle in its own frame."""
-    return np.array([0.5 * (sole.x_front + sole.x_back), 0.5 * (sole.y_left + sole.y_right)])
-
-
 def footprints(steps: int, step_length: float, step_width: float) -> tuple[tuple[str, float, float], ...]:
     """The footprints (foot, x, y) in W: the initial stance (left, right), then where steps 1..steps land."""
     out = [("left", 0.0, step_width), ("right", 0.0, 0.0)]
@@ -284,7 +279,7 @@ def walk(steps: int, step_length: float, step_time: float, double_time: float, s
         raise ValueError("walk: needs steps >= 1, step_time, double_time, dt, com_height > 0 and rest > double_time")
     left = sole.mirrored() if second_sole is None else second_sole
     prints = footprints(steps, step_length, step_width)
-    centre = {"right": _centre(sole), "left": _centre(left)}
+    centre = {"right": sole.centre, "left": left.centre}
     zmp_at = [np.array([x, y]) + centre[foot] for foot, x, y in prints]   # each footprint's sole centre
     start = 0.5 * (zmp_at[0] + zmp_at[1]) if com0 is None else np.asarray(com0, dtype=float)
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ifpc.conventions import PLANAR_ROWS, Sole, zmp_from_wrench
+from ifpc.conventions import Sole, as_rows, as_six, zmp_from_wrench
 from ifpc.runtime.controller import Phase
 
 __all__ = ["FootWrenches", "TorqueCommand", "share_wrench", "transport",
@@ -63,37 +63,17 @@ def _cross(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _six(v) -> np.ndarray:
-    """A copy of a wrench or twist (nt rows, or nt x n) as its 6 rows (planar rows embedded, the others zero)."""
-    v = np.array(v, dtype=float)
-    if v.shape[0] == 6:
-        return v
-    out = np.zeros((6,) + v.shape[1:])
-    out[list(PLANAR_ROWS)] = v
-    return out
-
-
-def _rows(v6, nt: int) -> np.ndarray:
-    """The nt rows of a 6-row quantity (planar: x, z, pitch)."""
-    return v6 if nt == 6 else v6[list(PLANAR_ROWS)]
-
-
 def transport(w, from_point, to_point) -> np.ndarray:
     """The wrench ``w`` (force; moment about ``from_point``) about ``to_point``, same axes (nt = 6 or 3)."""
-    w6 = _six(w)
+    w6 = as_six(w)
     m = w6[3:] + _cross(np.asarray(from_point, float) - np.asarray(to_point, float), w6[:3])
-    return _rows(np.concatenate([w6[:3], m]), np.asarray(w).shape[0])
-
-
-def _centre(sole: Sole) -> np.ndarray:
-    """The sole rectangle's centre in its sole frame."""
-    return np.array([0.5 * (sole.x_front + sole.x_back), 0.5 * (sole.y_left + sole.y_right), 0.0])
+    return as_rows(np.concatenate([w6[:3], m]), np.asarray(w).shape[0])
 
 
 def _foot(f, m_c, R, p, sole: Sole, mu: float):
     """One foot's share (force f, moment m_c about its sole centre, S axes) with its CoP clipped into its sole:
     (moment about the foot's sole origin p, CoP in S, clipped, friction ok)."""
-    c = _centre(sole)
+    c = np.array([*sole.centre, 0.0])
     fl, ml = R.T @ f, R.T @ m_c
     if fl[2] <= 0.0:
         unloaded = not np.any(f) and not np.any(m_c)
@@ -114,11 +94,11 @@ def share_wrench(Q, soles: tuple[Sole, Sole], lf_pose=None, *, mu: float = 1.0) 
     distribution, see the module docstring); ``lf_pose`` (4x4 pose of LF's sole frame in S) None: single
     support, everything on RF. ``soles``: RF's and LF's rectangles, each in its own sole frame."""
     nt = np.asarray(Q).shape[0]
-    Q6 = _six(Q)
+    Q6 = as_six(Q)
     f, n = Q6[:3], Q6[3:]
     T_l = np.eye(4) if lf_pose is None else np.asarray(lf_pose, dtype=float)
     R_l, p_l = T_l[:3, :3], T_l[:3, 3]
-    c_r, c_l = _centre(soles[0]), p_l + R_l @ _centre(soles[1])
+    c_r, c_l = np.array([*soles[0].centre, 0.0]), p_l + R_l @ np.array([*soles[1].centre, 0.0])
     alpha = 1.0
     if lf_pose is not None:
         p = np.append(zmp_from_wrench(Q6), 0.0) if f[2] > 0.0 else c_r
@@ -128,7 +108,7 @@ def share_wrench(Q, soles: tuple[Sole, Sole], lf_pose=None, *, mu: float = 1.0) 
     m = n - _cross(c_r, f_r) - _cross(c_l, f_l)     # residual moment, split as the forces
     m_r, cop_r, clip_r, fric_r = _foot(f_r, alpha * m, np.eye(3), np.zeros(3), soles[0], mu)
     m_l, cop_l, clip_l, fric_l = _foot(f_l, (1.0 - alpha) * m, R_l, p_l, soles[1], mu)
-    return FootWrenches(rf=_rows(np.concatenate([f_r, m_r]), nt), lf=_rows(np.concatenate([f_l, m_l]), nt),
+    return FootWrenches(rf=as_rows(np.concatenate([f_r, m_r]), nt), lf=as_rows(np.concatenate([f_l, m_l]), nt),
                         alpha=alpha, cop_rf=cop_r, cop_lf=cop_l, clipped=clip_r or clip_l,
                         friction_ok=fric_r and fric_l)
 

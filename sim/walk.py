@@ -33,9 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ifpc.conventions import Sole, convex_hull, polygon_margin
+from ifpc.conventions import Sole, convex_hull, polygon_margin, zmp_from_wrench
 from ifpc.runtime.curves import Blend, Constant, Moved
-from ifpc.runtime.planning import Unstandable, planned_angular_momentum
+from ifpc.runtime.feasibility import check_wrenches
+from ifpc.runtime.planning import Unstandable, held, planned_angular_momentum
 from ifpc.runtime.references import ExtremityPlan, Scenario, controller_reference
 from ifpc.sim.harness import Command, Harness, posture_hold
 from ifpc.sim.scenarios import (RunResult, ScenarioError, _check_statics, _config_of, _folder, _json_default, evaluate,
@@ -106,10 +107,8 @@ EXCHANGE_EARLY, EXCHANGE_LATE, EXCHANGE_LOAD = 0.1, 0.3, 0.05
 class _WalkPolicy:
     """Ticks the controller of the current segment; exchanges at the landings (see the module docstring)."""
 
-    def __init__(self, plan, sides: dict, world, theta_posture, dt: float, mass: float, g0: float,
-                 planned_momentum: bool = True):
+    def __init__(self, plan, sides: dict, world, theta_posture, dt: float, mass: float, g0: float):
         self.plan, self.sides, self.world, self.dt = plan, sides, world, dt
-        self.planned_momentum = planned_momentum
         self.theta_posture, self.mass, self.g0 = theta_posture, mass, g0
         self.segments = _segments(plan)
         self.k = -1
@@ -133,7 +132,6 @@ class _WalkPolicy:
         R, p = s.feet[self._foot(seg.foot).name]
         self.T_WS = T = np.eye(4) if k == 0 and seg.foot == "right" else _flat(R, p)  # W is the right sole at t = 0
         Rt, pt = T[:3, :3].T, -T[:3, :3].T @ T[:3, 3]
-        zero = np.zeros(side.model.nj)
         theta = self.last.theta_ref if self.last is not None else s.state.theta
         Ro, po = s.feet[self._foot(other).name]
         other_pose = _inv(T) @ _flat(Ro, po)   # the other foot, on the ground, in S_k
@@ -147,20 +145,17 @@ class _WalkPolicy:
             swing = (swing + Blend(tuple(-np.asarray(offset)), seg.lift - t, seg.t1 - t)
                      + Blend((0.0, 0.0, -LANDING_DEPTH), seg.t1 - LANDING_SHARE * step - t, seg.t1 - t))
         plans = {side.other_ext: ExtremityPlan("S", swing, other_pose[:3, :3].copy())}
-        for n in side.model.extremity_names:  # the hands, held in B where the joint references put them
-            if n not in plans:
-                pose = side.model.extremity(n, theta, zero).pose
-                plans[n] = ExtremityPlan("B", Constant(tuple(pose[:3, 3])), pose[:3, :3].copy())
+        # the hands, held in B where the joint references put them
+        plans.update(held(side.model, theta, [n for n in side.model.extremity_names if n != side.other_ext]))
         phases = ((0.0, "double"),) + (((max(seg.lift - t, self.dt), "single"),) if seg.lift is not None else ())
         duration = (seg.t1 + EXCHANGE_LATE if k + 1 < len(self.segments) else self.plan.duration) - t
         sc = Scenario(name=f"walk segment {k}", robot=side.model.name, duration=duration, dt=self.dt, mass=self.mass,
                       planar=False, com=Moved(self.plan.com, t, Rt, pt), extremities=plans, phases=phases,
                       sole=side.sole, second_sole=(other_pose, side.other_sole), theta0=self.theta_posture, g0=self.g0)
-        if self.planned_momentum:  # L_G of the segment's kinematic plan with the base level (as one-foot's)
-            try:
-                sc = replace(sc, angular_momentum=planned_angular_momentum(side.model, sc, start=theta)[0])
-            except Unstandable as exc:  # the robot is off its plan: L_G = 0 for this segment, and say so
-                self.plan_failures.append((t, str(exc)))
+        try:  # L_G of the segment's kinematic plan with the base level (as one-foot's)
+            sc = replace(sc, angular_momentum=planned_angular_momentum(side.model, sc, start=theta)[0])
+        except Unstandable as exc:  # the robot is off its plan: L_G = 0 for this segment, and say so
+            self.plan_failures.append((t, str(exc)))
         n = int(round(duration / self.dt)) + 1
         self.refs = sc.sample_many(np.minimum(np.arange(n) * self.dt, duration))
         if self.last is None:
@@ -210,13 +205,12 @@ class _WalkPolicy:
         return Command(res.theta_ref, dtheta_ref, row=row)
 
     def _row(self, t, s, res) -> dict:
-        from ifpc.sim import measure
-
-        feet = measure.contact_wrenches(self.world, np.zeros(3))  # about W's origin
-        loaded = [foot for foot, f in zip(FEET, self.world.feet) if feet[f.name][2] > CONTACT_LOAD * self.mass * self.g0]
+        loaded = [foot for foot, f in zip(FEET, self.world.feet)
+                  if s.foot_wrenches[f.name][2] > CONTACT_LOAD * self.mass * self.g0]
         phase = "double" if len(loaded) == 2 else (loaded[0] if loaded else "none")
-        w = sum(feet.values(), np.zeros(6))
-        zmp = (-w[4] / w[2], w[3] / w[2]) if w[2] > 1e-6 else (math.nan, math.nan)
+        # the measured ground wrench (the sample's, about the right sole) about W's origin, and its ZMP
+        w = np.concatenate([s.wrench[:3], s.wrench[3:] + np.cross(s.rf, s.wrench[:3])])
+        zmp = zmp_from_wrench(w) if w[2] > 1e-6 else (math.nan, math.nan)
         zr = self.plan.zmp(t)[0]
         com = self.plan.com.derivs(t)[0, 0]
         row = {"support": phase, "planned": self.plan.phase(t), "zmp_x": zmp[0], "zmp_y": zmp[1], "zmp_x_ref": zr[0], "zmp_y_ref": zr[1],
@@ -227,33 +221,33 @@ class _WalkPolicy:
                    base_yaw=math.atan2(Rb[1, 0], Rb[0, 0]))
         for foot, f in zip(FEET, self.world.feet):
             R, p = s.feet[f.name]
-            c = p + R @ np.array([(f.sole.x_front + f.sole.x_back) / 2, (f.sole.y_left + f.sole.y_right) / 2, 0.0])
+            c = p + R @ np.array([*f.sole.centre, 0.0])
             row[f"{foot[0]}f_x"], row[f"{foot[0]}f_y"], row[f"{foot[0]}f_z"] = c
         return row
 
 
 def _feasibility(plan, soles: dict[str, Sole], mass: float, g0: float, mu: float, dt: float) -> dict:
-    """The plan's ZMP margins (eqs. 6-10 with L_G = 0) in every phase: the ZMP inside the standing sole in
-    single support and inside the hull of both soles in double support; f_z > 0; friction."""
+    """The plan's wrenches checked (ifpc.runtime.feasibility.check_wrenches, eqs. 7-10 with L_G = 0) about W's
+    origin: the ZMP inside the standing sole in single support and inside the hull of both soles in double
+    support, f_z > 0, friction; the worst (margin, t) of each."""
     ts = np.arange(int(round(plan.duration / dt)) + 1) * dt
     c = plan.com.derivs(ts)
     f = mass * (c[2] + np.array([0.0, 0.0, g0]))
-    zmp = c[0][:, :2] - c[0][:, 2:3] * c[2][:, :2] / (c[2][:, 2:3] + g0)
-    worst = {"single": (math.inf, 0.0), "double": (math.inf, 0.0)}
-    for i, t in enumerate(ts):
-        ph = plan.phase(t)
-        polys = []
-        for foot in (FEET if ph == "double" else (ph,)):
-            p = plan.feet[foot].derivs(t)[0, 0]
-            polys.append(soles[foot].corners(np.eye(3), p))
-        poly = convex_hull(np.vstack(polys))
-        m = float(polygon_margin(poly, zmp[i:i + 1])[0])
-        key = "double" if ph == "double" else "single"
-        if m < worst[key][0]:
-            worst[key] = (m, float(t))
-    fz_min = float(f[:, 2].min())
-    friction = float(np.min(mu * f[:, 2] - np.hypot(f[:, 0], f[:, 1])))
-    return {"zmp_single": worst["single"], "zmp_double": worst["double"], "fz_min": fz_min, "friction": friction}
+    Q6 = np.hstack([f, np.cross(c[0], f)])      # eq. 2 about W's origin, L_G = 0
+    # one support polygon per phase of the plan (its standing feet do not move in it)
+    phase = np.searchsorted([t0 for t0, _ in plan.phases], ts, side="right") - 1
+    polygons = {str(i): convex_hull(np.vstack([soles[foot].corners(np.eye(3), plan.feet[foot].derivs(t0)[0, 0])
+                                              for foot in (FEET if ph == "double" else (ph,))]))
+                for i, (t0, ph) in enumerate(plan.phases)}
+    rep = check_wrenches("walk", ts, Q6, phase.astype(str), polygons, mu)
+    double = np.array([plan.phases[i][1] == "double" for i in phase])
+
+    def worst(sel) -> tuple[float, float]:
+        k = int(np.argmin(np.where(sel, rep.zmp_margin, np.inf)))
+        return float(rep.zmp_margin[k]), float(ts[k])
+
+    return {"zmp_single": worst(~double), "zmp_double": worst(double), "fz_min": float(rep.fz.min()),
+            "friction": float(rep.friction_margin.min())}
 
 
 def _second_folder(model) -> Path:
@@ -408,8 +402,8 @@ def _walk_metrics(log, plan, soles, T: float) -> dict:
     zx, zy = log["zmp_x"], log["zmp_y"]
     for i in range(t.size):
         ph = support[i]
-        polys = [soles[f].corners(np.eye(3), (log[f"{f[0]}f_x"][i] - (soles[f].x_front + soles[f].x_back) / 2,
-                                               log[f"{f[0]}f_y"][i] - (soles[f].y_left + soles[f].y_right) / 2, 0.0))
+        polys = [soles[f].corners(np.eye(3), (log[f"{f[0]}f_x"][i] - soles[f].centre[0],
+                                               log[f"{f[0]}f_y"][i] - soles[f].centre[1], 0.0))
                  for f in (FEET if ph == "double" else (ph,) if ph in FEET else ())]
         if polys and np.isfinite(zx[i]):
             key = "double" if ph == "double" else "single"

@@ -353,7 +353,7 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
         short = "support" if k == 0 else f"foot{k}"
         quat = matrix_to_quat(R)
         site = body.add_site(name=f"ifpc_S_{short}", pos=list(pos), quat=list(quat), size=[0.01, 0.01, 0.01])
-        centre = np.array([(sole.x_front + sole.x_back) / 2, (sole.y_left + sole.y_right) / 2, h])
+        centre = np.array([*sole.centre, h])
         body.add_geom(
             name=f"ifpc_sole_{short}", type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[(sole.x_front - sole.x_back) / 2, (sole.y_left - sole.y_right) / 2, h],
