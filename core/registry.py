@@ -111,7 +111,8 @@ class ScenarioDef:
 
 
 def lookup(metrics: dict, path: str):
-    """metrics["a"]["b"] for path "a.b" (a key may itself hold dots: the longest match wins); None if absent."""
+    """metrics["a"]["b"] for path "a.b"; a key may itself hold dots ("tracking.fx.0-12 s.rms"): the path's
+    shortest prefix that names a table is followed first. None if absent."""
     if path in metrics:
         return metrics[path]
     head, _, tail = path.partition(".")

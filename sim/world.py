@@ -305,6 +305,8 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     from ifpc.sim.mjcheck import build_model as build_inertia_model, mujoco_terms
 
     options = options or WorldOptions()
+    if options.servo_inertia not in ("support", "feet"):
+        raise ValueError(f"WorldOptions.servo_inertia must be 'support' or 'feet', got {options.servo_inertia!r}")
     if options.mode not in ("angle", "torque"):
         raise ValueError(f"WorldOptions.mode must be 'angle' or 'torque', got {options.mode!r}")
     if config.sole is None:
