@@ -77,7 +77,8 @@ def pinocchio_object() -> Path:
 
 
 def executable(folder) -> Path:
-    """pinocchio_terms linked with the folder's `<prefix>_terms.c` (bound to ifpc_bench_terms)."""
+    """pinocchio_terms linked with the folder's `<prefix>_terms.c`: `<prefix>_terms` bound to ifpc_bench_terms,
+    `<prefix>_terms_angle` to ifpc_bench_terms_angle (`<prefix>_terms` again for a folder without it)."""
     folder = Path(folder).resolve()
     _require_double(folder)
     obj = pinocchio_object()
@@ -85,7 +86,8 @@ def executable(folder) -> Path:
     src = folder / "src" / f"{name}_terms.c"
     header = folder / "include" / f"{name}.h"
     lib = cmeel_prefix() / "lib"
-    key = content_key([obj, src, header], compiler=CC, flags=[*C_FLAGS, "entry=2"])  # entry: the files below
+    angle = f"{name}_terms_angle" if any(f.name == "terms_angle" for f in Manifest.load(folder).functions) else f"{name}_terms"
+    key = content_key([obj, src, header], compiler=CC, flags=[*C_FLAGS, "entry=3", angle])  # entry: the files below
 
     def make(tmp: Path) -> None:
         t0 = time.perf_counter()
@@ -94,7 +96,8 @@ def executable(folder) -> Path:
         sections = re.findall(r"^(\.text\S*)\s+(\d+)", run(["size", "-A", str(tmp / "terms.o")], "size"), re.M)
         (tmp / "terms_text_bytes").write_text(f"{sum(int(n) for _, n in sections)}\n")
         run([CXX, str(obj), str(tmp / "terms.o"), f"-L{lib}", f"-Wl,-rpath,{lib}", "-lpinocchio_default",
-             "-lboost_serialization", f"-Wl,--defsym=ifpc_bench_terms={name}_terms", "-lm",
+             "-lboost_serialization", f"-Wl,--defsym=ifpc_bench_terms={name}_terms",
+             f"-Wl,--defsym=ifpc_bench_terms_angle={angle}", "-lm",
              "-o", str(tmp / "pinocchio_terms")], "pinocchio_terms (link)")
         (tmp / "terms.o").unlink()
 
@@ -192,7 +195,7 @@ def check(exe: Path, inputs: Inputs) -> tuple[float, dict[str, float]]:
 
 
 def time_kernels(exe: Path, inputs: Inputs, reps: int, block: int = 100, rounds: int = 1) -> dict[str, float]:
-    """Median time per call in us of pinocchio_terms, ifpc_terms and pinocchio_angle, measured in
+    """Median time per call in us of pinocchio_terms, ifpc_terms, pinocchio_angle and ifpc_angle, measured in
     one run: rounds of `block` calls of each kernel in turn, `reps` calls each. With rounds > 1, the
     program runs that many times and each kernel keeps its lowest median (the least disturbed run)."""
     best: dict[str, float] = {}

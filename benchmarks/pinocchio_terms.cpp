@@ -22,9 +22,12 @@
  *      g1 = N^T g (with N's identity block exploited, as a careful user would).
  * Algorithms run from libpinocchio_default.so (explicit instantiations, Eigen::Ref arguments).
  *
+ * The generated `<prefix>_terms_angle` (what an angle-mode tick reads, into the same struct) is linked too,
+ * as ifpc_bench_terms_angle: timed and counted beside Pinocchio's angle-mode terms ("ifpc_angle").
+ *
  * Usage: pinocchio_terms MODEL.bin SPEC.txt STATES.txt check
  *        pinocchio_terms MODEL.bin SPEC.txt STATES.txt time REPS [BLOCK]
- *        pinocchio_terms MODEL.bin SPEC.txt STATES.txt count full|angle|ifpc CALLS
+ *        pinocchio_terms MODEL.bin SPEC.txt STATES.txt count full|angle|ifpc|ifpc_angle CALLS
  */
 #include <pinocchio/algorithm/center-of-mass.hpp>
 #include <pinocchio/algorithm/centroidal.hpp>
@@ -57,6 +60,8 @@ using Matrix6x = pin::Data::Matrix6x;
 
 /* The generated <prefix>_terms, bound to this name at link time (-Wl,--defsym). */
 extern "C" int ifpc_bench_terms(const double *theta, const double *dtheta, double *out);
+/* The generated <prefix>_terms_angle (the same struct, the fields an angle-mode tick reads), bound the same way. */
+extern "C" int ifpc_bench_terms_angle(const double *theta, const double *dtheta, double *out);
 
 struct Field {
     long offset = -1, size = 0;
@@ -316,6 +321,11 @@ extern "C" __attribute__((noinline)) void bench_ifpc_terms(const double *th, con
     ifpc_bench_terms(th, dth, out);
 }
 
+extern "C" __attribute__((noinline)) void bench_ifpc_angle(const double *th, const double *dth, double *out)
+{
+    ifpc_bench_terms_angle(th, dth, out);
+}
+
 typedef void (*Kernel)(const double *, const double *, double *);
 
 static double now()
@@ -382,20 +392,20 @@ int main(int argc, char **argv)
 
     if (mode == "time") {  // rounds of BLOCK calls of each kernel in turn; one sample per call
         const long reps = argc > 5 ? std::atol(argv[5]) : 10000, block = argc > 6 ? std::atol(argv[6]) : 100;
-        const char *names[] = {"pinocchio_terms", "ifpc_terms", "pinocchio_angle"};
-        const Kernel kernels[] = {bench_pinocchio_terms, bench_ifpc_terms, bench_pinocchio_angle};
-        std::vector<double> t[3];
+        const char *names[] = {"pinocchio_terms", "ifpc_terms", "pinocchio_angle", "ifpc_angle"};
+        const Kernel kernels[] = {bench_pinocchio_terms, bench_ifpc_terms, bench_pinocchio_angle, bench_ifpc_angle};
+        std::vector<double> t[4];
         double sink = 0.0;
         for (long done = 0; done < reps; done += block)
-            for (int k = 0; k < 3; ++k)
+            for (int k = 0; k < 4; ++k)
                 for (long i = done; i < std::min(reps, done + block); ++i) {
                     const auto &s = states[(size_t)i % ns];
                     const double t0 = now();
-                    kernels[k](s.data(), s.data() + nj, k == 1 ? out_ifpc.data() : out_pin.data());
+                    kernels[k](s.data(), s.data() + nj, k % 2 ? out_ifpc.data() : out_pin.data());
                     t[k].push_back(now() - t0);
                     sink += out_pin[0] + out_ifpc[0];
                 }
-        for (int k = 0; k < 3; ++k) {
+        for (int k = 0; k < 4; ++k) {
             std::sort(t[k].begin(), t[k].end());
             const size_t n = t[k].size();
             std::printf("time %s median_us %.4f p10_us %.4f p90_us %.4f n %zu\n", names[k], 1e6 * t[k][n / 2],
@@ -408,13 +418,15 @@ int main(int argc, char **argv)
     if (mode == "count" && argc > 6) {  // CALLS calls of one kernel (run under callgrind)
         const std::string k = argv[5];
         const long calls = std::atol(argv[6]);
-        const Kernel kernel = k == "full" ? bench_pinocchio_terms : k == "angle" ? bench_pinocchio_angle : bench_ifpc_terms;
+        const Kernel kernel = k == "full" ? bench_pinocchio_terms : k == "angle" ? bench_pinocchio_angle
+                              : k == "ifpc_angle" ? bench_ifpc_angle : bench_ifpc_terms;
         // one warm-up call of each, outside the counted functions (lazy binding, first touches)
         pt.compute(states[0].data(), states[0].data() + nj, out_pin.data(), true);
         ifpc_bench_terms(states[0].data(), states[0].data() + nj, out_ifpc.data());
+        ifpc_bench_terms_angle(states[0].data(), states[0].data() + nj, out_ifpc.data());
         for (long i = 0; i < calls; ++i) {
             const auto &s = states[(size_t)i % ns];
-            kernel(s.data(), s.data() + nj, k == "ifpc" ? out_ifpc.data() : out_pin.data());
+            kernel(s.data(), s.data() + nj, k.rfind("ifpc", 0) == 0 ? out_ifpc.data() : out_pin.data());
         }
         std::printf("count %s calls %ld\n", k.c_str(), calls);
         return 0;

@@ -6,7 +6,10 @@ For each robot, in one run and with the same number of calls each:
   (a) Pinocchio computing every term of `<prefix>_terms` (benchmarks/pinocchio_terms.cpp),
   (b) the generated `<prefix>_terms`, linked into the same program and timed interleaved with (a),
   (c) the full controller tick `ifpc_tick` (benchmarks/tick_benchmark.c, as tick_benchmark.py builds it),
-  (d) Pinocchio without the torque terms D11, vC1, g1 (what angle mode needs).
+  (d) Pinocchio without the torque terms D11, vC1, g1 (what angle mode needs), beside the generated
+      `<prefix>_terms_angle` (the fields an angle-mode tick reads),
+  (e) the angle-mode tick: `ifpc_tick` of the runtime built with -DIFPC_TORQUE=0 (its model terms are
+      `<prefix>_terms_angle`), against Pinocchio's angle-mode terms (d) alone.
 The program first checks on 64 random states that (a) equals (b) to 1e-9 (relative, per field),
 and fails otherwise. Medians of per-call times (clock_gettime); beside them the instructions per
 call counted by callgrind (--callgrind-calls calls; stable on a loaded machine). Prints a Markdown
@@ -57,10 +60,12 @@ class Result:
     rounds: int = 1
 
 
-def tick(folder: Path, reps: int, rounds: int) -> tuple[Path, float, int]:
+def tick(folder: Path, reps: int, rounds: int, defines: tuple[str, ...] = (),
+         runtime: Path = tick_benchmark.RUNTIME_C) -> tuple[Path, float, int]:
     """(tick_benchmark executable, median ifpc_tick in us (lowest of `rounds` runs), warm-up ticks);
-    every tick full ("full" mode)."""
-    exe = tick_benchmark.build(folder, "gcc", "-O2")
+    every tick full ("full" mode). defines: extra -D flags of the build (("IFPC_TORQUE=0",): angle mode);
+    runtime: the folder of the runtime's sources (default runtime/c)."""
+    exe = tick_benchmark.build(folder, "gcc", "-O2", runtime, extra=tuple(f"-D{d}" for d in defines))
     best = math.inf
     for _ in range(rounds):
         out = subprocess.run([str(exe), str(reps), "full"], capture_output=True, text=True)
@@ -78,30 +83,36 @@ def generated_folder(robot: str) -> Path:
     return folder if (folder / "MANIFEST.json").is_file() else bundled.generated_folder(robot).resolve()
 
 
-def measure(robot: str, reps: int, calls: int, rounds: int, tmp: Path, result: Result) -> None:
+def measure(robot: str, reps: int, calls: int, rounds: int, tmp: Path, result: Result,
+            runtime: Path = tick_benchmark.RUNTIME_C) -> None:
     folder = generated_folder(robot)
     inputs = pinbench.export(folder, tmp / robot)
     exe = pinbench.executable(folder)
     result.checks[robot], _ = pinbench.check(exe, inputs)
     t = pinbench.time_kernels(exe, inputs, reps, rounds=rounds)
-    tick_exe, tick_us, warm = tick(folder, reps, rounds)
+    tick_exe, tick_us, warm = tick(folder, reps, rounds, runtime=runtime)
+    angle_exe, angle_us, angle_warm = tick(folder, reps, rounds, ("IFPC_TORQUE=0",), runtime)
     ir = {}
     if calls:
         args = [exe, *inputs.args(), "count"]
         ir["full"] = pinbench.callgrind([*args, "full", calls], "bench_pinocchio_terms", calls)
         ir["angle"] = pinbench.callgrind([*args, "angle", calls], "bench_pinocchio_angle", calls)
         ir["ifpc"] = pinbench.callgrind([*args, "ifpc", calls], "bench_ifpc_terms", calls)
+        ir["ifpc_angle"] = pinbench.callgrind([*args, "ifpc_angle", calls], "bench_ifpc_angle", calls)
         ir["tick"] = pinbench.callgrind([tick_exe, calls, "full"], f"{robot}_ifpc_tick", calls + warm)  # prefixed runtime symbols
+        ir["tick_angle"] = pinbench.callgrind([angle_exe, calls, "full"], f"{robot}_ifpc_tick", calls + angle_warm)
     name = robot
     result.rows += [
         Row(name, f"model terms, all (`{name}_terms`)", t["pinocchio_terms"], t["ifpc_terms"],
             ir.get("full"), ir.get("ifpc")),
-        Row(name, "model terms for angle mode (Pinocchio without D11, vC1, g1)", t["pinocchio_angle"],
-            t["ifpc_terms"], ir.get("angle"), ir.get("ifpc")),
+        Row(name, f"model terms for angle mode (Pinocchio without D11, vC1, g1; `{name}_terms_angle`)",
+            t["pinocchio_angle"], t["ifpc_angle"], ir.get("angle"), ir.get("ifpc_angle")),
         Row(name, "full controller tick `ifpc_tick` (terms + control law)", None, tick_us, None, ir.get("tick")),
         Row(name, "tick with Pinocchio's terms (estimate: tick - terms + Pinocchio terms)",
             tick_us - t["ifpc_terms"] + t["pinocchio_terms"], tick_us,
             None if not ir else ir["tick"] - ir["ifpc"] + ir["full"], ir.get("tick")),
+        Row(name, "angle-mode tick `ifpc_tick` (-DIFPC_TORQUE=0) vs Pinocchio's angle-mode terms alone",
+            t["pinocchio_angle"], angle_us, ir.get("angle"), ir.get("tick_angle")),
     ]
 
 
@@ -142,11 +153,11 @@ def write(table: str, doc: Path = DOC) -> None:
     pinbench.write_section(doc, BEGIN, END, "Pinocchio vs the generated code (issue 12)", table)
 
 
-def run(robots: list[str], reps: int, calls: int, rounds: int = 1) -> Result:
+def run(robots: list[str], reps: int, calls: int, rounds: int = 1, runtime: Path = tick_benchmark.RUNTIME_C) -> Result:
     result = Result(reps=reps, calls=calls, rounds=rounds)
     with tempfile.TemporaryDirectory(prefix="speed_table-") as tmp:
         for robot in robots:
-            measure(robot, reps, calls, rounds, Path(tmp), result)
+            measure(robot, reps, calls, rounds, Path(tmp), result, runtime)
     for r in result.rows:
         for x in (r.pin_us, r.ifpc_us, r.pin_ir, r.ifpc_ir):
             if x is not None and not (math.isfinite(x) and x > 0):
@@ -161,8 +172,10 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="runs of each timing; the lowest median is kept (default 3)")
     ap.add_argument("--robots", nargs="+", default=["talos_rf", "hrp2_sagittal"])
     ap.add_argument("--write", action="store_true", help=f"replace the speed-table section of {DOC.name}")
+    ap.add_argument("--runtime", type=Path, default=tick_benchmark.RUNTIME_C,
+                    help="the runtime's C sources the ticks are built from (default runtime/c)")
     args = ap.parse_args(argv)
-    table = markdown(run(args.robots, args.reps, args.callgrind_calls, args.rounds))
+    table = markdown(run(args.robots, args.reps, args.callgrind_calls, args.rounds, args.runtime.resolve()))
     print(table)
     if args.write:
         write(table)

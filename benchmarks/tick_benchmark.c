@@ -159,7 +159,7 @@ int main(int argc, char **argv)
            IFPC_NT, IFPC_NE, n, warm, dt, gains.inertia_weighted ? "" : ", plain metric");
     {
         double full = report("ifpc_tick (full)", t_full, n_full), law = report("control law alone", t_law, n_law);
-        double alone = report("<prefix>_terms alone", t_terms, n_terms);
+        double alone = report(IFPC_STR(IFPC_TERMS) " alone", t_terms, n_terms);
         if (n_full && n_terms)
             printf("full - terms alone (difference of the medians): %.3f us\n", 1e6 * (full - alone));
         if (n_full && n_law && n_terms)

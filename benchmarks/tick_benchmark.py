@@ -3,10 +3,13 @@ control law alone (the tick with the terms evaluated beforehand) and the model t
 
     python benchmarks/tick_benchmark.py [--folder generated/talos_rf] [--cc gcc] [--opt -O2] [--ticks 10000]
                                         [--plain-metric] [--baseline DIR --rounds 5] [--callgrind]
+                                        [--define IFPC_TORQUE=0] [--runtime DIR]
 
 Compiles runtime/c/*.c, the folder's <prefix>_terms.c and the benchmark (cached by content in the ifpc
 cache directory), runs it and prints its report: median, p99 and worst over the ticks. ifpc.c is
-compiled with -D<prefix>_terms=ifpc_bench_terms, the benchmark's hook (tick_benchmark.c).
+compiled with -D<f>=ifpc_bench_terms, the benchmark's hook (tick_benchmark.c), f being the generated function
+that ifpc.h's IFPC_TERMS names with these flags (`terms_function`): <prefix>_terms, or <prefix>_terms_angle
+in an angle-mode build (--define IFPC_TORQUE=0).
 
 --baseline DIR builds a second runtime from DIR (a copy of runtime/c, e.g. `git show HEAD:runtime/c/...`)
 against the same folder and benchmark, runs the two alternately (--rounds times each) and prints the
@@ -39,6 +42,20 @@ RUNTIME_C = ROOT / "runtime" / "c"
 BENCH_C = ROOT / "benchmarks" / "tick_benchmark.c"
 
 
+def terms_function(folder: Path, cc: str = "gcc", runtime: Path = RUNTIME_C, extra: tuple[str, ...] = ()) -> str:
+    """The generated function that ifpc.h's IFPC_TERMS names for this folder and these -D flags (what the
+    runtime calls each tick): the preprocessor's own answer."""
+    name = Manifest.load(folder).robot.name
+    probe = f'#include "ifpc.h"\nifpc_bench_terms_is IFPC_TERMS\n'
+    res = subprocess.run([cc, "-std=c99", "-E", "-P", f"-DIFPC_PREFIX={name}", f"-DIFPC_PREFIX_UC={name.upper()}",
+                          *extra, f"-I{folder / 'include'}", f"-I{runtime}", "-x", "c", "-"],
+                         input=probe, capture_output=True, text=True)
+    m = re.search(r"^ifpc_bench_terms_is (\w+)\s*$", res.stdout, re.M)
+    if res.returncode != 0 or m is None:
+        raise SystemExit(f"cannot tell which function IFPC_TERMS names ({cc} -E exited {res.returncode}):\n{res.stderr}")
+    return m[1]
+
+
 def build(folder: Path, cc: str, opt: str, runtime: Path = RUNTIME_C, extra: tuple[str, ...] = ()) -> Path:
     name = Manifest.load(folder).robot.name
     terms = folder / "src" / f"{name}_terms.c"
@@ -48,12 +65,13 @@ def build(folder: Path, cc: str, opt: str, runtime: Path = RUNTIME_C, extra: tup
              f"-DIFPC_PREFIX={name}", f"-DIFPC_PREFIX_UC={name.upper()}", *extra]
     key = content_key(sources + headers, compiler=cc, flags=flags)
     incs = [f"-I{folder / 'include'}", f"-I{runtime}"]
+    fn = terms_function(folder, cc, runtime, extra)
 
     def make(tmp: Path) -> None:
         objs = []
         for src in sources:
             obj = tmp / (src.stem + ".o")
-            hook = [f"-D{name}_terms=ifpc_bench_terms"] if src.name == "ifpc.c" else []
+            hook = [f"-D{fn}=ifpc_bench_terms"] if src.name == "ifpc.c" else []
             run([cc, *flags, *hook, *incs, "-c", str(src), "-o", str(obj)], src.name)
             objs.append(str(obj))
         run([cc, *objs, "-lm", "-o", str(tmp / "tick_benchmark")], "tick_benchmark")
@@ -72,8 +90,9 @@ def run_bench(exe: Path, ticks: int, plain: bool, mode: str = "both") -> tuple[s
     return text, values
 
 
-def callgrind(exe: Path, ticks: int, plain: bool, name: str) -> dict[str, float]:
-    """Instructions per tick (Ir): ifpc_tick inclusive in a full run and in a law-alone run, the terms per call."""
+def callgrind(exe: Path, ticks: int, plain: bool, name: str, terms: str | None = None) -> dict[str, float]:
+    """Instructions per tick (Ir): ifpc_tick inclusive in a full run and in a law-alone run, the terms per call
+    (of the function `terms`, default `<name>_terms`: the one the build's IFPC_TERMS names, `terms_function`)."""
     if not shutil.which("valgrind"):
         raise SystemExit("--callgrind needs valgrind (apt-get install -y valgrind)")
     warm = 1000
@@ -95,7 +114,7 @@ def callgrind(exe: Path, ticks: int, plain: bool, name: str) -> dict[str, float]
             counts[f"tick_{mode}"] = per.get(f"{name}_ifpc_tick", 0) / n_calls  # the runtime's symbols carry the prefix
             if mode == "full":
                 # full run: terms inside the ticks (warm + ticks calls) and alone (ticks calls)
-                counts["terms"] = per.get(f"{name}_terms", 0) / (n_calls + ticks)
+                counts["terms"] = per.get(terms or f"{name}_terms", 0) / (n_calls + ticks)
     return counts
 
 
@@ -108,19 +127,23 @@ def main(argv=None) -> int:
     ap.add_argument("--ticks", type=int, default=10000)
     ap.add_argument("--plain-metric", action="store_true", help="resolve redundancy in the joint-space metric (gains.inertia_weighted = 0)")
     ap.add_argument("--baseline", type=Path, help="a second runtime/c folder to compare against, run alternately")
+    ap.add_argument("--runtime", type=Path, default=RUNTIME_C, help="the runtime's C sources to build (default runtime/c)")
     ap.add_argument("--rounds", type=int, default=5, help="runs of each build with --baseline")
     ap.add_argument("--callgrind", action="store_true", help="instructions per tick under valgrind's callgrind")
     args = ap.parse_args(argv)
     folder = bundled.generated_folder(args.folder).resolve()
     name = Manifest.load(folder).robot.name
     extra = tuple(f"-D{d}" for d in args.define)
-    exe = build(folder, args.cc, args.opt, extra=extra)
-    print(f"{args.cc} {args.opt}{' ' + ' '.join(extra) if extra else ''}{' (plain metric)' if args.plain_metric else ''}")
+    runtime = args.runtime.resolve()
+    exe = build(folder, args.cc, args.opt, runtime, extra=extra)
+    print(f"{args.cc} {args.opt}{' ' + ' '.join(extra) if extra else ''}{' (plain metric)' if args.plain_metric else ''}"
+          f"; model terms: {terms_function(folder, args.cc, runtime, extra)}")
     builds = {"current": exe}
     if args.baseline:
         builds["baseline"] = build(folder, args.cc, args.opt, args.baseline.resolve(), extra)
     if args.callgrind:
-        cg = {label: callgrind(e, min(args.ticks, 2000), args.plain_metric, name) for label, e in builds.items()}
+        fn = terms_function(folder, args.cc, runtime, extra)
+        cg = {label: callgrind(e, min(args.ticks, 2000), args.plain_metric, name, fn) for label, e in builds.items()}
         for label, c in cg.items():
             print(f"{label:9s} callgrind Ir/tick: full tick {c['tick_full']:9.0f}   control law alone {c['tick_law']:9.0f}"
                   f"   terms {c['terms']:9.0f}")

@@ -62,9 +62,10 @@ _FREE = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_ASSIGN}
 
 # Operations per part of a long function (a part ends where the fewest values cross, within
 # a quarter of this). Talos' combined terms with gcc -O2 (benchmarks/derive_benchmark.py): 35 to
-# 50 the fastest, 75 to 100 5% slower, one function 1.45x slower. Functions up to SPLIT_ABOVE
+# 50 the fastest, 75 to 100 5% slower, one function 1.45x slower; 45 about 0.6% faster than 50
+# (2.397 against 2.411 us, builds run alternately), 25 3% slower. Functions up to SPLIT_ABOVE
 # operations stay whole: their registers suffice, and calls would only cost.
-PART_OPS = 50
+PART_OPS = 45
 SPLIT_ABOVE = 2000
 # With `zero_fill`, at least this many exact zeros among the targets let the caller zero them
 # at once (a struct assignment, one memset) instead of a store each.
@@ -142,6 +143,13 @@ class Graph:
         for k, args in enumerate(self.args):
             for a in dict.fromkeys(args):
                 self.users[a].append(k)
+        # the sine and the cosine of one value: scheduled together, so that the compiler makes one sincos call of them
+        self.twin: dict[int, int] = {}
+        for users in self.users:
+            sin = [u for u in users if self.op[u] == ca.OP_SIN]
+            cos = [u for u in users if self.op[u] == ca.OP_COS]
+            if len(sin) == 1 and len(cos) == 1:
+                self.twin[sin[0]], self.twin[cos[0]] = cos[0], sin[0]
 
     @staticmethod
     def of(f: ca.Function) -> "Graph":
@@ -217,6 +225,10 @@ class Graph:
                 continue
             done[k] = True
             order.append(k)
+            t = self.twin.get(k)
+            if t is not None and not done[t] and all(done[a] for a in self.args[t]):
+                done[t] = True
+                order.append(t)
         return order[start:]
 
 
@@ -234,6 +246,9 @@ def _cuts(g: Graph, order: list[int], part_ops: int, split_above: int) -> list[i
         crossing[i + 1] += 1
         crossing[last + 1] -= 1
     crossing = np.cumsum(crossing)
+    for i in range(1, n):  # never between the sine and the cosine of one value (Graph.twin)
+        if g.twin.get(order[i - 1]) == order[i]:
+            crossing[i] = np.iinfo(np.int64).max // 2
     ops = np.cumsum([g.op[k] not in _FREE for k in order])
     if ops[-1] <= max(split_above, part_ops + part_ops // 4):
         return [0]

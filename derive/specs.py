@@ -2,7 +2,8 @@
 
 This is the one place that says what each name means. A C function `<prefix>_<name>` takes
 the inputs listed in `inputs` and writes each output, dense and row-major. The combined
-`<prefix>_terms` writes every output of every term into one struct.
+`<prefix>_terms` writes every output of every term into one struct; `<prefix>_terms_angle` fills
+the same struct with what an angle-mode tick reads (`angle_outputs`).
 """
 
 from __future__ import annotations
@@ -188,3 +189,37 @@ def combined_outputs(tree: Tree, derived: Derived) -> list[Output]:
         fields.append(Output("ext_jdot_dtheta", ne * nt, 1, ("NE", "NT"), "J' dtheta of each extremity, [e][nt]",
                              derived.vstack(*ext["jdot_dtheta"]), ne))
     return fields
+
+
+def support_joints(tree: Tree) -> list[int]:
+    """theta indices of the support chain S -> B (the joints that move B), ascending."""
+    return sorted(tree.bodies[b].joint for b in tree.support_path(tree.base.body) if tree.bodies[b].joint >= 0)
+
+
+# The fields of `<prefix>_terms_t` that `<prefix>_terms_angle` leaves 0: the torque terms of eq. 13,
+# which an angle-mode tick (the runtime built with IFPC_TORQUE=0) never reads.
+ANGLE_SKIPPED = ("bias", "gravity")
+
+
+def angle_outputs(tree: Tree, derived: Derived, fields: list[Output]) -> list[Output]:
+    """The fields of `<prefix>_terms_t` as `<prefix>_terms_angle` fills them: what an angle-mode tick reads.
+
+    Every field is the combined terms' (the same expressions), except the ANGLE_SKIPPED ones (0)
+    and D11 in the rows and columns of the support chain's joints (0): the runtime reads D11 only
+    over the joints of the extremity chains, never over the support leg.
+    """
+    n = len(tree.joints)
+    support = set(support_joints(tree))
+    keep = [j for j in range(n) if j not in support]
+    out = []
+    for f in fields:
+        if f.name in ANGLE_SKIPPED:
+            f = Output(f.name, f.rows, f.cols, f.dims, f.doc, derived.zeros(f.rows, f.cols), f.blocks)
+        elif f.name == "mass_matrix":
+            m = derived.zeros(n, n)
+            for i in keep:
+                for j in keep:
+                    m[i, j] = f.expr[i, j]
+            f = Output(f.name, f.rows, f.cols, f.dims, f.doc, m, f.blocks)
+        out.append(f)
+    return out

@@ -54,6 +54,12 @@ FLOAT_BUDGET: dict[str, float] = {
     "bias": 5e-5,
     "extremity.*.jdot_dtheta": 5e-5,
     "Q_RF = D21 ddth + vC2 + g2": 5e-5,
+    # <prefix>_terms_angle, field by field (check_terms_angle): as the same terms above
+    "terms_angle.momentum": 5e-5,
+    "terms_angle.vc2": 5e-5,
+    "terms_angle.ext_jdot_dtheta": 5e-5,
+    "terms_angle.*": 1e-5,
+    "terms_angle = terms": 1e-12,       # the same expressions in the same real type
 }
 
 
@@ -170,9 +176,63 @@ def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: flo
             rep.add(f"extremity.{name}.pose", ours.pose, rp)
             rep.add(f"extremity.{name}.jac", ours.jac, rj)
             rep.add(f"extremity.{name}.jdot_dtheta", ours.jdot_dtheta, ra)
+        if _has_terms_angle(model):
+            check_terms_angle(model, ref, th, dth, rep)
         if progress:
             progress()
     return rep
+
+
+def _has_terms_angle(model) -> bool:
+    return any(f.name == "terms_angle" for f in model.manifest.functions)
+
+
+def terms_struct(model, flat) -> dict[str, np.ndarray]:
+    """The fields of a flat `<prefix>_terms_t` (MANIFEST terms_fields, in struct order), shaped (rows, cols) or (rows,)."""
+    out, k = {}, 0
+    for f in model.manifest.terms_fields:
+        a = np.asarray(flat[k:k + f.size], float)
+        out[f.name] = a.reshape(f.rows, f.cols) if f.cols > 1 else a
+        k += f.size
+    return out
+
+
+def check_terms_angle(model, ref: PinocchioReference, th, dth, rep: Report) -> None:
+    """`<prefix>_terms_angle` at one state: every field it writes against Pinocchio (as the term functions are)
+    and against `<prefix>_terms` (the same expressions, equal to the last bit: reported as the largest
+    difference, "terms_angle = terms"); what it leaves 0 (bias, gravity, D11 in the rows and columns of the
+    support chain S -> B, the joints that move B) must be exactly 0."""
+    angle = terms_struct(model, model.call("terms_angle", th, dth)[0])
+    full = model.terms(th, dth)
+    rpose, rjac = ref.base_pose(th)
+    support = np.flatnonzero(np.any(rjac != 0.0, axis=0))
+    keep = np.setdiff1d(np.arange(model.nj), support)
+    mm = angle["mass_matrix"]
+    zero = [f"{k}" for k in ("bias", "gravity") if np.any(angle[k] != 0.0)]
+    if np.any(mm[support, :] != 0.0) or np.any(mm[:, support] != 0.0):
+        zero.append("mass_matrix rows / columns of the support chain")
+    if zero:
+        rep.problems.append(f"terms_angle: not 0 where documented: {', '.join(zero)}")
+    written = {"com": ref.com(th), "momentum": ref.momentum(th, dth), "d21": ref.d21(th), "vc2": ref.vc2(th, dth),
+               "g2": ref.g2(th), "base_pose": rpose, "base_jac": rjac}
+    for name, r in written.items():
+        rep.add(f"terms_angle.{name}", angle[name], r)
+    rep.add("terms_angle.mass_matrix", mm[np.ix_(keep, keep)], ref.mass_matrix(th)[np.ix_(keep, keep)])
+    nt = model.nt
+    for e, name in enumerate(model.extremity_names):
+        rp, rj, ra, rjoints = ref.extremity(name, th, dth)
+        wide = np.zeros((nt, model.nj))
+        wide[:, list(rjoints)] = rj
+        rep.add("terms_angle.ext_pose", angle["ext_pose"][4 * e:4 * e + 4], rp)
+        rep.add("terms_angle.ext_jac", angle["ext_jac"][nt * e:nt * e + nt], wide)
+        rep.add("terms_angle.ext_jdot_dtheta", angle["ext_jdot_dtheta"][nt * e:nt * e + nt], ra)
+    mask = {k: np.ones(np.shape(v), bool) for k, v in full.items()}
+    for k in ("bias", "gravity"):
+        mask[k][:] = False
+    mask["mass_matrix"][:] = False
+    mask["mass_matrix"][np.ix_(keep, keep)] = True
+    rep.add("terms_angle = terms", np.concatenate([angle[k][mask[k]] for k in full]),
+            np.concatenate([full[k][mask[k]] for k in full]))
 
 
 def check_mujoco(model, config: RobotConfig, states: int, seed: int, tol: float = 1e-9, budget: bool = False) -> Report:

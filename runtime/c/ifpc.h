@@ -102,9 +102,15 @@
 #define ifpc_layout IFPC_NAME(_ifpc_layout)
 #define ifpc_model_vector IFPC_NAME(_ifpc_model_vector)
 #define ifpc_dim IFPC_NAME(_ifpc_dim)
-/* The generated model-terms struct and hot-path function: <prefix>_terms_t, `<prefix>_terms(theta, dtheta, &terms)`. */
+/* The generated model-terms struct and hot-path function: <prefix>_terms_t, `<prefix>_terms(theta, dtheta, &terms)`;
+   an angle-mode-only build (IFPC_TORQUE 0) calls `<prefix>_terms_angle` instead (the same struct without the
+   torque terms and the support leg's D11, which it never reads; both are in src/<prefix>_terms.c). */
 #define ifpc_terms_t IFPC_NAME(_terms_t)
+#if IFPC_TORQUE
 #define IFPC_TERMS IFPC_NAME(_terms)
+#else
+#define IFPC_TERMS IFPC_NAME(_terms_angle)
+#endif
 
 /* A macro of the generated header: IFPC_M(_NJ) is <PREFIX>_NJ. */
 #define IFPC_M(x) IFPC_CAT(IFPC_PREFIX_UC, x)

@@ -72,7 +72,7 @@ extern "C" {
 /* theta indices of the chain B -> LEFT_FOOT. */
 #define ALEXANDER_RF_LEFT_FOOT_JOINTS { 1, 2, 3, 4, 5, 6 }
 
-/* Every model term for one control tick, filled by alexander_rf_terms. */
+/* Every model term for one control tick, filled by alexander_rf_terms and alexander_rf_terms_angle. */
 typedef struct {
     double com[3]; /* r_G (x, y, z) in S, m */
     double momentum[ALEXANDER_RF_NT]; /* h_S (nt), linear (N s) then angular (N m s) */
@@ -121,6 +121,9 @@ int alexander_rf_extremity_left_foot(const double theta[ALEXANDER_RF_NJ], const 
 
 /* Every model term for one control tick in a single pass (shared subexpressions): the firmware hot path. */
 int alexander_rf_terms(const double theta[ALEXANDER_RF_NJ], const double dtheta[ALEXANDER_RF_NJ], alexander_rf_terms_t *out);
+
+/* The terms of an angle-mode tick (the runtime built with IFPC_TORQUE=0) in a single pass, into the same struct: every field equal to alexander_rf_terms' except those an angle-mode tick never reads, which are left 0: bias and gravity (vC1, g1), and mass_matrix (D11) in every row and every column of a joint of the support chain S -> B, theta indices { 7, 8, 9, 10, 11, 12 } (6 joints: RIGHT_HIP_X, RIGHT_HIP_Z, RIGHT_HIP_Y, RIGHT_KNEE_Y, RIGHT_ANKLE_Y, RIGHT_ANKLE_X). D11 among the other 7 joints (extremity chains, posture joints) is computed. */
+int alexander_rf_terms_angle(const double theta[ALEXANDER_RF_NJ], const double dtheta[ALEXANDER_RF_NJ], alexander_rf_terms_t *out);
 
 #ifdef __cplusplus
 }

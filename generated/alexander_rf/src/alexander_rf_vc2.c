@@ -27,15 +27,16 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     double w192;
     w0 = theta[11];
     w1 = cos(w0);
+    w0 = sin(w0);
     w2 = theta[10];
     w3 = cos(w2);
+    w2 = sin(w2);
     w4 = theta[9];
     w5 = cos(w4);
-    w2 = sin(w2);
+    w4 = sin(w4);
     w6 = dtheta[12];
     w7 = w1 * w6;
     w8 = w2 * w7;
-    w0 = sin(w0);
     w9 = w0 * w6;
     w10 = w3 * w9;
     w10 = w8 + w10;
@@ -76,7 +77,6 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w26 = w19 + w26;
     w26 = w17 - w26;
     w17 = w5 * w26;
-    w4 = sin(w4);
     w20 = w2 * w20;
     w23 = w3 * w23;
     w23 = w20 - w23;
@@ -124,6 +124,7 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w8 = 0.777 * w34;
     w32 = theta[8];
     w37 = cos(w32);
+    w32 = sin(w32);
     w38 = (-0.0573) * w30;
     w38 = w27 - w38;
     w27 = (-0.0573) * w29;
@@ -137,7 +138,6 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w40 = w27 + w40;
     w40 = w38 - w40;
     w38 = w37 * w40;
-    w32 = sin(w32);
     w27 = (-0.1045) * w30;
     w42 = w5 * w14;
     w43 = w4 * w24;
@@ -207,8 +207,8 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w52 = w51 + w52;
     w51 = theta[7];
     w43 = cos(w51);
-    w54 = w43 * w44;
     w51 = sin(w51);
+    w54 = w43 * w44;
     w55 = w51 * w30;
     w55 = w54 - w55;
     w54 = w51 * w46;
@@ -243,6 +243,7 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w59 = 7.7 * w62;
     w55 = theta[0];
     w64 = cos(w55);
+    w55 = sin(w55);
     w65 = 0.033 * w57;
     w66 = 0.0595 * w58;
     w66 = w65 - w66;
@@ -258,7 +259,6 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w68 = w65 - w68;
     w68 = w66 + w68;
     w66 = w64 * w68;
-    w55 = sin(w55);
     w40 = w32 * w40;
     w39 = w37 * w39;
     w39 = w40 + w39;
@@ -362,8 +362,8 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w78 = w74 + w78;
     w74 = theta[1];
     w80 = cos(w74);
-    w81 = w80 * w57;
     w74 = sin(w74);
+    w81 = w80 * w57;
     w82 = w74 * w58;
     w82 = w81 + w82;
     w81 = w80 * w56;
@@ -398,6 +398,7 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w86 = 1.933 * w89;
     w82 = theta[2];
     w91 = cos(w82);
+    w82 = sin(w82);
     w92 = (-0.08) * w84;
     w93 = 0.1 * w85;
     w93 = w92 - w93;
@@ -413,7 +414,6 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w94 = w78 - w94;
     w94 = w93 + w94;
     w93 = w91 * w94;
-    w82 = sin(w82);
     w78 = 0.119 * w56;
     w96 = w56 * w78;
     w52 = w54 * w52;
@@ -472,6 +472,7 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w101 = 0.777 * w105;
     w96 = theta[3];
     w107 = cos(w96);
+    w96 = sin(w96);
     w108 = (-0.0525) * w100;
     w109 = (-0.0573) * w85;
     w109 = w108 - w109;
@@ -487,7 +488,6 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w110 = w97 - w110;
     w110 = w109 + w110;
     w109 = w107 * w110;
-    w96 = sin(w96);
     w78 = w80 * w78;
     w52 = w74 * w52;
     w52 = w78 - w52;
@@ -546,6 +546,7 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w97 = 8.2 * w116;
     w114 = theta[4];
     w119 = cos(w114);
+    w114 = sin(w114);
     w120 = (-0.32) * w100;
     w121 = 0.018 * w113;
     w121 = w120 - w121;
@@ -557,7 +558,6 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w123 = w120 + w123;
     w123 = w121 + w123;
     w121 = w119 * w123;
-    w114 = sin(w114);
     w110 = w96 * w110;
     w95 = w107 * w95;
     w95 = w110 + w95;
@@ -607,13 +607,13 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w125 = 7.4 * w130;
     w128 = theta[5];
     w133 = cos(w128);
+    w128 = sin(w128);
     w134 = (-0.41) * w100;
     w134 = w120 + w134;
     w120 = (-0.41) * w126;
     w135 = w131 * w120;
     w135 = w134 + w135;
     w134 = w133 * w135;
-    w128 = sin(w128);
     w123 = w114 * w123;
     w110 = w119 * w110;
     w110 = w123 + w110;
@@ -664,8 +664,8 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w146 = w141 + w146;
     w141 = theta[6];
     w147 = cos(w141);
-    w148 = w147 * w100;
     w141 = sin(w141);
+    w148 = w147 * w100;
     w149 = w141 * w140;
     w149 = w148 + w149;
     w148 = w147 * w144;
@@ -1076,6 +1076,7 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     vc2[0] = w12;
     w18 = theta[12];
     w137 = cos(w18);
+    w18 = sin(w18);
     w98 = 0.038076479999999975 * w21;
     w94 = 0.28591235000000004 * w25;
     w94 = w98 - w94;
@@ -1113,7 +1114,6 @@ int alexander_rf_vc2(const double theta[ALEXANDER_RF_NJ], const double dtheta[AL
     w77 = 0.04972436486 * w123;
     w77 = w94 - w77;
     w98 = w137 * w77;
-    w18 = sin(w18);
     w19 = w0 * w19;
     w69 = w1 * w69;
     w69 = w19 + w69;

@@ -72,7 +72,7 @@ extern "C" {
 /* theta indices of the chain B -> RIGHT_FOOT. */
 #define ALEXANDER_RF_SECOND_FIRST_FOOT_JOINTS { 7, 8, 9, 10, 11, 12 }
 
-/* Every model term for one control tick, filled by alexander_rf_second_terms. */
+/* Every model term for one control tick, filled by alexander_rf_second_terms and alexander_rf_second_terms_angle. */
 typedef struct {
     double com[3]; /* r_G (x, y, z) in S, m */
     double momentum[ALEXANDER_RF_SECOND_NT]; /* h_S (nt), linear (N s) then angular (N m s) */
@@ -121,6 +121,9 @@ int alexander_rf_second_extremity_first_foot(const double theta[ALEXANDER_RF_SEC
 
 /* Every model term for one control tick in a single pass (shared subexpressions): the firmware hot path. */
 int alexander_rf_second_terms(const double theta[ALEXANDER_RF_SECOND_NJ], const double dtheta[ALEXANDER_RF_SECOND_NJ], alexander_rf_second_terms_t *out);
+
+/* The terms of an angle-mode tick (the runtime built with IFPC_TORQUE=0) in a single pass, into the same struct: every field equal to alexander_rf_second_terms' except those an angle-mode tick never reads, which are left 0: bias and gravity (vC1, g1), and mass_matrix (D11) in every row and every column of a joint of the support chain S -> B, theta indices { 1, 2, 3, 4, 5, 6 } (6 joints: LEFT_HIP_X, LEFT_HIP_Z, LEFT_HIP_Y, LEFT_KNEE_Y, LEFT_ANKLE_Y, LEFT_ANKLE_X). D11 among the other 7 joints (extremity chains, posture joints) is computed. */
+int alexander_rf_second_terms_angle(const double theta[ALEXANDER_RF_SECOND_NJ], const double dtheta[ALEXANDER_RF_SECOND_NJ], alexander_rf_second_terms_t *out);
 
 #ifdef __cplusplus
 }

@@ -62,7 +62,7 @@ extern "C" {
 /* theta indices of the chain B -> hand. */
 #define HRP2_SAGITTAL_HAND_JOINTS { 3, 4, 5 }
 
-/* Every model term for one control tick, filled by hrp2_sagittal_terms. */
+/* Every model term for one control tick, filled by hrp2_sagittal_terms and hrp2_sagittal_terms_angle. */
 typedef struct {
     double com[3]; /* r_G (x, y, z) in S, m */
     double momentum[HRP2_SAGITTAL_NT]; /* h_S (nt), linear (N s) then angular (N m s) */
@@ -111,6 +111,9 @@ int hrp2_sagittal_extremity_hand(const double theta[HRP2_SAGITTAL_NJ], const dou
 
 /* Every model term for one control tick in a single pass (shared subexpressions): the firmware hot path. */
 int hrp2_sagittal_terms(const double theta[HRP2_SAGITTAL_NJ], const double dtheta[HRP2_SAGITTAL_NJ], hrp2_sagittal_terms_t *out);
+
+/* The terms of an angle-mode tick (the runtime built with IFPC_TORQUE=0) in a single pass, into the same struct: every field equal to hrp2_sagittal_terms' except those an angle-mode tick never reads, which are left 0: bias and gravity (vC1, g1), and mass_matrix (D11) in every row and every column of a joint of the support chain S -> B, theta indices { 0, 1, 2 } (3 joints: hip, knee, ankle). D11 among the other 3 joints (extremity chains, posture joints) is computed. */
+int hrp2_sagittal_terms_angle(const double theta[HRP2_SAGITTAL_NJ], const double dtheta[HRP2_SAGITTAL_NJ], hrp2_sagittal_terms_t *out);
 
 #ifdef __cplusplus
 }

@@ -35,11 +35,11 @@ int hrp2_sagittal_base_pose(const double theta[HRP2_SAGITTAL_NJ], double base_po
     base_jac[17] = 0.0;
     w0 = theta[2];
     w1 = cos(w0);
+    w0 = sin(w0);
     w2 = theta[1];
     w3 = cos(w2);
-    w4 = w1 * w3;
-    w0 = sin(w0);
     w2 = sin(w2);
+    w4 = w1 * w3;
     w5 = w0 * w2;
     w5 = w4 - w5;
     w4 = 0.3 * w5;
@@ -64,8 +64,8 @@ int hrp2_sagittal_base_pose(const double theta[HRP2_SAGITTAL_NJ], double base_po
     base_jac[8] = w4;
     w4 = theta[0];
     w0 = cos(w4);
-    w6 = w5 * w0;
     w4 = sin(w4);
+    w6 = w5 * w0;
     w7 = w1 * w4;
     w7 = w6 - w7;
     base_pose[0] = w7;

@@ -13,19 +13,22 @@ int hrp2_sagittal_vc2(const double theta[HRP2_SAGITTAL_NJ], const double dtheta[
     double w24, w25, w26, w27, w28, w29, w30, w31;
     w0 = theta[2];
     w1 = cos(w0);
+    w0 = sin(w0);
     w2 = theta[1];
     w3 = cos(w2);
+    w2 = sin(w2);
     w4 = theta[0];
     w5 = cos(w4);
+    w4 = sin(w4);
     w6 = theta[3];
     w7 = cos(w6);
+    w6 = sin(w6);
     w8 = theta[4];
     w9 = cos(w8);
+    w8 = sin(w8);
     w10 = theta[5];
     w11 = sin(w10);
     w10 = cos(w10);
-    w4 = sin(w4);
-    w2 = sin(w2);
     w12 = dtheta[2];
     w13 = 0.3 * w12;
     w13 = w12 * w13;
@@ -45,7 +48,6 @@ int hrp2_sagittal_vc2(const double theta[HRP2_SAGITTAL_NJ], const double dtheta[
     w19 = w15 * w19;
     w19 = w18 - w19;
     w20 = w7 * w19;
-    w6 = sin(w6);
     w21 = w5 * w14;
     w17 = w4 * w17;
     w17 = w21 + w17;
@@ -57,7 +59,6 @@ int hrp2_sagittal_vc2(const double theta[HRP2_SAGITTAL_NJ], const double dtheta[
     w22 = w20 * w22;
     w22 = w21 - w22;
     w23 = w9 * w22;
-    w8 = sin(w8);
     w24 = w7 * w17;
     w19 = w6 * w19;
     w19 = w24 + w19;
@@ -146,7 +147,6 @@ int hrp2_sagittal_vc2(const double theta[HRP2_SAGITTAL_NJ], const double dtheta[
     w19 = w2 * w17;
     w19 = w27 - w19;
     w27 = w1 * w19;
-    w0 = sin(w0);
     w28 = w2 * w28;
     w17 = w3 * w17;
     w17 = w28 + w17;

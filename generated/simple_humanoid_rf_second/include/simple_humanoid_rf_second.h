@@ -84,7 +84,7 @@ extern "C" {
 /* theta indices of the chain B -> r_ankle. */
 #define SIMPLE_HUMANOID_RF_SECOND_FIRST_FOOT_JOINTS { 0, 1, 2, 3, 4, 5 }
 
-/* Every model term for one control tick, filled by simple_humanoid_rf_second_terms. */
+/* Every model term for one control tick, filled by simple_humanoid_rf_second_terms and simple_humanoid_rf_second_terms_angle. */
 typedef struct {
     double com[3]; /* r_G (x, y, z) in S, m */
     double momentum[SIMPLE_HUMANOID_RF_SECOND_NT]; /* h_S (nt), linear (N s) then angular (N m s) */
@@ -139,6 +139,9 @@ int simple_humanoid_rf_second_extremity_first_foot(const double theta[SIMPLE_HUM
 
 /* Every model term for one control tick in a single pass (shared subexpressions): the firmware hot path. */
 int simple_humanoid_rf_second_terms(const double theta[SIMPLE_HUMANOID_RF_SECOND_NJ], const double dtheta[SIMPLE_HUMANOID_RF_SECOND_NJ], simple_humanoid_rf_second_terms_t *out);
+
+/* The terms of an angle-mode tick (the runtime built with IFPC_TORQUE=0) in a single pass, into the same struct: every field equal to simple_humanoid_rf_second_terms' except those an angle-mode tick never reads, which are left 0: bias and gravity (vC1, g1), and mass_matrix (D11) in every row and every column of a joint of the support chain S -> B, theta indices { 6, 7, 8, 9, 10, 11 } (6 joints: LLEG_HIP_R, LLEG_HIP_P, LLEG_HIP_Y, LLEG_KNEE, LLEG_ANKLE_P, LLEG_ANKLE_R). D11 among the other 23 joints (extremity chains, posture joints) is computed. */
+int simple_humanoid_rf_second_terms_angle(const double theta[SIMPLE_HUMANOID_RF_SECOND_NJ], const double dtheta[SIMPLE_HUMANOID_RF_SECOND_NJ], simple_humanoid_rf_second_terms_t *out);
 
 #ifdef __cplusplus
 }

@@ -84,7 +84,7 @@ extern "C" {
 /* theta indices of the chain B -> left_sole_link. */
 #define TALOS_RF_LEFT_FOOT_JOINTS { 18, 19, 20, 21, 22, 23 }
 
-/* Every model term for one control tick, filled by talos_rf_terms. */
+/* Every model term for one control tick, filled by talos_rf_terms and talos_rf_terms_angle. */
 typedef struct {
     double com[3]; /* r_G (x, y, z) in S, m */
     double momentum[TALOS_RF_NT]; /* h_S (nt), linear (N s) then angular (N m s) */
@@ -139,6 +139,9 @@ int talos_rf_extremity_left_foot(const double theta[TALOS_RF_NJ], const double d
 
 /* Every model term for one control tick in a single pass (shared subexpressions): the firmware hot path. */
 int talos_rf_terms(const double theta[TALOS_RF_NJ], const double dtheta[TALOS_RF_NJ], talos_rf_terms_t *out);
+
+/* The terms of an angle-mode tick (the runtime built with IFPC_TORQUE=0) in a single pass, into the same struct: every field equal to talos_rf_terms' except those an angle-mode tick never reads, which are left 0: bias and gravity (vC1, g1), and mass_matrix (D11) in every row and every column of a joint of the support chain S -> B, theta indices { 24, 25, 26, 27, 28, 29 } (6 joints: leg_right_1_joint, leg_right_2_joint, leg_right_3_joint, leg_right_4_joint, leg_right_5_joint, leg_right_6_joint). D11 among the other 24 joints (extremity chains, posture joints) is computed. */
+int talos_rf_terms_angle(const double theta[TALOS_RF_NJ], const double dtheta[TALOS_RF_NJ], talos_rf_terms_t *out);
 
 #ifdef __cplusplus
 }
