@@ -43,6 +43,12 @@ static const int rows6[NT] = {0, 1, 2, 3, 4, 5};
 #define NT_EACH_R(X, R) X(R, 0) X(R, 1) X(R, 2) X(R, 3) X(R, 4) X(R, 5)
 #endif
 /* NT_EACH_R(X, R): X(R, v) for every v < NT, inside an NT_EACH (R is then a constant: v >= R folds). */
+/* X(R) for the even rows R < NT: the pairs of rows R, R + 1 (the last one alone in the plane). */
+#if IFPC_PLANAR
+#define NT_PAIRS(X) X(0) X(2)
+#else
+#define NT_PAIRS(X) X(0) X(2) X(4)
+#endif
 
 /* -- small helpers ----------------------------------------------------------- */
 
@@ -607,8 +613,10 @@ static const int *path_cols(const ifpc_state_t *st, int ph, int gi, int s)
 }
 #endif
 
-/* The closure rows of the second foot f: C dtheta = twist of the foot in S, in B axes (C = X base_jac + ext_jac[f]), into a (NT x NJ). */
-static void closure_matrix(const ifpc_terms_t *t, int f, ifpc_real *c)
+/* The closure rows of the second foot f: C dtheta = twist of the foot in S, in B axes (C = X base_jac + ext_jac[f]), into c
+   (NT x NJ). base_jac vanishes off the support chain and ext_jac[f] off the foot's chain: only their columns, of theta
+   indices sup[ns] and foot[nf], are formed, the others are 0. */
+static void closure_matrix(const ifpc_terms_t *t, int f, const int *sup, int ns, const int *foot, int nf, ifpc_real *c)
 {
 #if NE > 0
     /* X maps the base twist in S (v_B ; w_B) to R^T v_B - [p]x R^T w_B ; R^T w_B, p = foot origin in B */
@@ -634,16 +642,24 @@ static void closure_matrix(const ifpc_terms_t *t, int f, ifpc_real *c)
         x6[1 * 6 + j + 3] = -(p[2] * col[0] - p[0] * col[2]);
         x6[2 * 6 + j + 3] = -(p[0] * col[1] - p[1] * col[0]);
     }
-    for (r = 0; r < NT; ++r)
-        for (j = 0; j < NJ; ++j) {
-            ifpc_real s = t->ext_jac[f][r * NJ + j];
+    for (r = 0; r < NT; ++r) {
+        for (j = 0; j < NJ; ++j)
+            c[r * NJ + j] = IFPC_C(0.0);
+        for (i = 0; i < ns + nf; ++i) {
+            const int jc = i < ns ? sup[i] : foot[i - ns];
+            ifpc_real s = t->ext_jac[f][r * NJ + jc];
             for (k = 0; k < NT; ++k)
-                s += x6[rows6[r] * 6 + rows6[k]] * t->base_jac[k * NJ + j];
-            c[r * NJ + j] = s;
+                s += x6[rows6[r] * 6 + rows6[k]] * t->base_jac[k * NJ + jc];
+            c[r * NJ + jc] = s;
         }
+    }
 #else
     (void)t;
     (void)f;
+    (void)sup;
+    (void)ns;
+    (void)foot;
+    (void)nf;
     (void)c;
 #endif
 }
@@ -750,16 +766,21 @@ static void tick_posture(const ifpc_state_t *st, const ifpc_gains_t *g, const if
 }
 
 #if NE > 0
-/* y[n] -= f x[n] (x and y do not overlap), by pairs. */
-static void sub_scaled(int n, ifpc_real f, const ifpc_real *restrict x, ifpc_real *restrict y)
+/* ya[n] -= fa x[n] and yb[n] -= fb x[n] (x, ya and yb do not overlap), by pairs. */
+static void sub_scaled2(int n, ifpc_real fa, ifpc_real fb, const ifpc_real *restrict x, ifpc_real *restrict ya,
+                        ifpc_real *restrict yb)
 {
     int k;
     for (k = 0; k + 2 <= n; k += 2) {
-        y[k] -= f * x[k];
-        y[k + 1] -= f * x[k + 1];
+        ya[k] -= fa * x[k];
+        ya[k + 1] -= fa * x[k + 1];
+        yb[k] -= fb * x[k];
+        yb[k + 1] -= fb * x[k + 1];
     }
-    if (k < n)
-        y[k] -= f * x[k];
+    if (k < n) {
+        ya[k] -= fa * x[k];
+        yb[k] -= fb * x[k];
+    }
 }
 
 /* The null-space target dd0 (posture PD plus joint-limit push) and column scale of each local joint of a group. */
@@ -780,9 +801,9 @@ static void group_targets(const ifpc_gains_t *g, const ifpc_ref_t *ref, const if
    the group (ifpc_state_t) keeps the factors of M as sparse as M: Featherstone's M = L^T D L, L unit lower
    triangular over the ancestors only, eliminated from the leaves up (deepest joints first, the branches
    interleaved). The rows of extremity s live on its path, so C_s = L^-T S J_s^T is a unit triangular solve over
-   the path; with B_s = D^-1/2 C_s, K's blocks are B_s^T B_t over the common prefix of two paths (exactly
-   symmetric), and ddtheta - dd0 = S L^-1 D^-1/2 (sum_s B_s y_s). C_s and B_s are stored position-major (element
-   (q, r) of the path position q and task row r at q NT + r). */
+   the path; K's blocks are C_s^T D^-1 C_t over the common prefix of two paths (each computed once, mirrored:
+   exactly symmetric), and ddtheta - dd0 = S L^-1 D^-1 (sum_s C_s y_s) (D = I, L = I in the plain metric). C_s is
+   stored position-major (element (q, r) of the path position q and task row r at q NT + r). */
 static int group_redundant(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_ref_t *ref, const ifpc_real *theta,
                            const ifpc_real *dtheta, tick_t *tk, ifpc_out_t *out, int gi)
 {
@@ -790,7 +811,7 @@ static int group_redundant(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_r
     const int ph = tk->ph, ne = st->group_ne[ph][gi], n = st->group_nj[ph][gi], m = ne * NT;
     const int *order = st->group_order[ph][gi], *depth = st->group_depth[ph][gi], *slot = st->group_slot[ph][gi];
     const int *np = st->group_np[ph][gi], *elim = st->group_elim[ph][gi];
-    ifpc_real *dd0 = st->lv, *sc = st->lv + NJ, *w = st->lv + 2 * NJ, *sd = st->lv + 3 * NJ; /* sd: D^-1/2 */
+    ifpc_real *dd0 = st->lv, *sc = st->lv + NJ, *w = st->lv + 2 * NJ, *dv = st->lv + 3 * NJ; /* dv: D^-1 */
     ifpc_real *l = st->chol, *kk = st->work, *rhs = st->b, *y = st->x;
     int off[NE1], metric = g->inertia_weighted, s, u, k, q, q2, r, c, pmax = 0;
     ifpc_la_info_t info;
@@ -836,86 +857,103 @@ static int group_redundant(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_r
         /* M = L^T D L: eliminate each joint after all its descendants; row k then holds L_k. and 1 / D_k */
         for (c = 0; c < n; ++c) {
             const int kq = elim[c], d = depth[kq], *path = st->group_path[ph][gi][slot[kq]];
-            ifpc_real *row = l + kq * NJ, hk[NJ], inv;
+            ifpc_real *row = l + kq * NJ, inv;
             if (!(row[d] > IFPC_C(0.0))) {
                 metric = 0; /* D11 is positive definite: the plain metric otherwise */
                 break;
             }
             inv = IFPC_C(1.0) / row[d];
             row[d] = inv;
-            for (q = 0; q < d; ++q) {
-                hk[q] = row[q];
-                row[q] *= inv;
+            /* the ancestor at depth q (its row: q entries, then its diagonal) -= L_kq,q M_kq,(0..q), deepest first, so
+               that row[0..q] still holds M's entries when ancestor q is updated; then row[q] = L_kq,q */
+            for (q = d - 1; q >= 1; q -= 2) { /* two ancestors at a time, sharing the loads of row */
+                const ifpc_real fa = row[q] * inv, fb = row[q - 1] * inv;
+                ifpc_real *ra = l + path[q] * NJ;
+                sub_scaled2(q, fa, fb, row, ra, l + path[q - 1] * NJ);
+                ra[q] -= fa * row[q];
+                row[q] = fa;
+                row[q - 1] = fb;
             }
-            for (q = 0; q < d; ++q) /* the ancestor at depth q: its row has q entries, then its diagonal */
-                sub_scaled(q + 1, row[q], hk, l + path[q] * NJ);
+            if (q == 0) {
+                l[path[0] * NJ] -= row[0] * inv * row[0];
+                row[0] *= inv;
+            }
         }
     }
     if (metric) {
-        /* C_s = L^-T C_s over each path, deepest position first (unit diagonal), the slots interleaved */
-        for (q = pmax - 1; q >= 0; --q)
-            for (s = 0; s < ne; ++s) {
-                const int *path = st->group_path[ph][gi][s], p = np[s];
-                ifpc_real *bs = st->a + off[s], *bq = bs + q * NT;
-                if (q >= p)
-                    continue;
-                {
-#define Z_DECL(v) ifpc_real z##v = bq[v];
+        /* C_s = L^-T C_s over each path, deepest position first (unit diagonal): C_q -= sum_{q2 > q} L_(q2, q) C_q2, two
+           positions q, q - 1 at a time (the sums over q2 > q share the loads of C_q2, then C_q-1 -= L_(q, q-1) C_q) */
+        for (s = 0; s < ne; ++s) {
+            const int *path = st->group_path[ph][gi][s], p = np[s];
+            ifpc_real *bs = st->a + off[s];
+#define Z_DECL(v) ifpc_real z##v = bq[v], zp##v = bp[v];
+#define Z_SUB(v) z##v -= f * b2[v]; zp##v -= e * b2[v];
+#define Z_LAST(v) zp##v -= e * z##v;
+#define Z_PUT(v) bq[v] = z##v; bp[v] = zp##v;
+            for (q = p - 1; q >= 1; q -= 2) {
+                ifpc_real *bq = bs + q * NT, *bp = bq - NT, e;
+                NT_EACH(Z_DECL)
+                for (q2 = q + 1; q2 < p; ++q2) {
+                    const ifpc_real *lq = l + path[q2] * NJ, f = lq[q], *b2 = bs + q2 * NT; /* L_(q2, q) */
+                    e = lq[q - 1];
+                    NT_EACH(Z_SUB)
+                }
+                e = l[path[q] * NJ + q - 1];
+                NT_EACH(Z_LAST)
+                NT_EACH(Z_PUT)
+            }
+#undef Z_DECL
+#undef Z_SUB
+#undef Z_LAST
+#undef Z_PUT
+            if (q == 0) {
+#define Z_DECL(v) ifpc_real z##v = bs[v];
 #define Z_SUB(v) z##v -= f * b2[v];
-#define Z_PUT(v) bq[v] = z##v;
-                    NT_EACH(Z_DECL)
-                    for (q2 = q + 1; q2 < p; ++q2) {
-                        const ifpc_real f = l[path[q2] * NJ + q], *b2 = bs + q2 * NT; /* L_(q2, q) */
-                        NT_EACH(Z_SUB)
-                    }
-                    NT_EACH(Z_PUT)
+#define Z_PUT(v) bs[v] = z##v;
+                NT_EACH(Z_DECL)
+                for (q2 = 1; q2 < p; ++q2) {
+                    const ifpc_real f = l[path[q2] * NJ], *b2 = bs + q2 * NT; /* L_(q2, 0) */
+                    NT_EACH(Z_SUB)
+                }
+                NT_EACH(Z_PUT)
 #undef Z_DECL
 #undef Z_SUB
 #undef Z_PUT
-                }
-            }
-        /* B_s = D^-1/2 C_s: K = B^T B, symmetric to the last bit */
-        for (k = 0; k < n; ++k)
-            sd[k] = IFPC_SQRT(l[k * NJ + depth[k]]);
-        for (s = 0; s < ne; ++s) {
-            const int *path = st->group_path[ph][gi][s];
-            ifpc_real *bs = st->a + off[s];
-            for (q = 0; q < np[s]; ++q) {
-                ifpc_real *bq = bs + q * NT;
-                const ifpc_real f = sd[path[q]];
-#define S_SCALE(v) bq[v] *= f;
-                NT_EACH(S_SCALE)
-#undef S_SCALE
             }
         }
     }
-    /* K = B^T B by blocks, B_s = D^-1/2 C_s, one row of a block at a time in registers; a diagonal block by its upper
-       triangle (row R over the columns v >= R, constants of the unrolled code), mirrored: K is symmetric */
+    /* D^-1 of each local joint (1 in the plain metric) */
+    for (k = 0; k < n; ++k)
+        dv[k] = metric ? l[k * NJ + depth[k]] : IFPC_C(1.0);
+    /* K = C^T D^-1 C by blocks, rows of a block in registers; a diagonal block by its upper triangle, two rows R, R + 1
+       at a time (over the columns v >= R and v > R, constants of the unrolled code), mirrored: K is symmetric */
     for (s = 0; s < ne; ++s) {
         const ifpc_real *bs = st->a + off[s];
-        const int p = np[s];
+        const int p = np[s], *path = st->group_path[ph][gi][s];
         ifpc_real *kd = kk + s * NT * m + s * NT;
-#define KD_DECL(R, v) ifpc_real k##v = IFPC_C(0.0);
-#define KD_ACC(R, v) if ((v) >= (R)) k##v += f * bq[v];
-#define KD_PUT(R, v) if ((v) >= (R)) { kd[(R) * m + (v)] = k##v; kd[(v) * m + (R)] = k##v; }
-#define KD_ROW(R) { \
+#define KD_DECL(R, v) ifpc_real k##v = IFPC_C(0.0), h##v = IFPC_C(0.0);
+#define KD_ACC(R, v) if ((v) >= (R)) k##v += f * bq[v]; if ((v) > (R)) h##v += e * bq[v];
+#define KD_PUT(R, v) if ((v) >= (R)) { kd[(R) * m + (v)] = k##v; kd[(v) * m + (R)] = k##v; } \
+                     if ((v) > (R)) { kd[((R) + 1) * m + (v)] = h##v; kd[(v) * m + (R) + 1] = h##v; }
+#define KD_ROWS(R) { \
             NT_EACH_R(KD_DECL, R) \
             for (q = 0; q < p; ++q) { \
-                const ifpc_real f = bs[q * NT + (R)], *bq = bs + q * NT; \
+                const ifpc_real *bq = bs + q * NT, dq = dv[path[q]]; \
+                const ifpc_real f = bq[R] * dq, e = (R) + 1 < NT ? bq[(R) + 1] * dq : IFPC_C(0.0); \
                 NT_EACH_R(KD_ACC, R) \
             } \
             NT_EACH_R(KD_PUT, R) \
         }
-        NT_EACH(KD_ROW)
+        NT_PAIRS(KD_ROWS)
 #undef KD_DECL
 #undef KD_ACC
 #undef KD_PUT
-#undef KD_ROW
+#undef KD_ROWS
     }
     for (s = 0; s < ne; ++s)
         for (u = s + 1; u < ne; ++u) {
             const ifpc_real *bs = st->a + off[s], *bu = st->a + off[u];
-            const int cp = st->group_common[ph][gi][s][u];
+            const int cp = st->group_common[ph][gi][s][u], *path = st->group_path[ph][gi][s]; /* the common prefix: u's too */
             for (r = 0; r < NT; ++r) {
                 ifpc_real *kr = kk + (s * NT + r) * m + u * NT;
 #define K_DECL(v) ifpc_real k##v = IFPC_C(0.0);
@@ -924,7 +962,7 @@ static int group_redundant(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_r
 #define K_MIRROR(v) kk[(u * NT + v) * m + s * NT + r] = k##v;
                 NT_EACH(K_DECL)
                 for (q = 0; q < cp; ++q) {
-                    const ifpc_real f = bs[q * NT + r], *bq = bu + q * NT;
+                    const ifpc_real f = bs[q * NT + r] * dv[path[q]], *bq = bu + q * NT;
                     NT_EACH(K_ACC)
                 }
                 NT_EACH(K_PUT)
@@ -941,7 +979,7 @@ static int group_redundant(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_r
         tk->flags |= IFPC_FLAG_EXT_DAMPED;
     if (info.rcond < out->rcond_ext)
         out->rcond_ext = info.rcond;
-    /* w = D^-1/2 B y, then L^-1 w from the root down (unit diagonal) */
+    /* w = D^-1 C y, then L^-1 w from the root down (unit diagonal) */
     for (k = 0; k < n; ++k)
         w[k] = IFPC_C(0.0);
     for (s = 0; s < ne; ++s) {
@@ -960,7 +998,7 @@ static int group_redundant(ifpc_state_t *st, const ifpc_gains_t *g, const ifpc_r
         for (k = 0; k < n; ++k) {
             const int d = depth[k], *path = st->group_path[ph][gi][slot[k]];
             const ifpc_real *row = l + k * NJ;
-            ifpc_real v = w[k] * sd[k];
+            ifpc_real v = w[k] * dv[k];
             for (q = 0; q < d; ++q)
                 v -= row[q] * w[path[q]];
             w[k] = v;
@@ -1041,7 +1079,7 @@ static void tick_closure_rows(ifpc_state_t *st, const ifpc_gains_t *g, tick_t *t
     ifpc_real foot_s[16], e6[6], vc[6], cd0;
     const ifpc_real w = IFPC_MASS;
     int f = st->second_foot, ns = st->n_support, nf = st->n_foot, r, c, k;
-    closure_matrix(t, f, cm);
+    closure_matrix(t, f, st->support, ns, st->foot, nf, cm);
     pose_mul(t->base_pose, t->ext_pose[f], foot_s);
     for (k = 0; k < 16; ++k)
         tk->contact[k] = tk->switched ? foot_s[k] : st->foot_contact[k];

@@ -453,16 +453,20 @@ static ifpc_real sum_abs(int n, const ifpc_real *x)
 /* The estimator's first vector (uniform, 1 / n) into x[n] and Higham's extra test vector into v[n] (either may be NULL). */
 static void est_vectors(int n, ifpc_real *x, ifpc_real *v)
 {
-    const ifpc_real u = IFPC_C(1.0) / (ifpc_real)n, dn = (ifpc_real)(n > 1 ? n - 1 : 1);
+    /* v_i = (-1)^i (1 + i / (n - 1)), the step 1 / (n - 1) once (0 for n = 1), the signs by pairs */
+    const ifpc_real u = IFPC_C(1.0) / (ifpc_real)n, h = n > 1 ? IFPC_C(1.0) / (ifpc_real)(n - 1) : IFPC_C(0.0);
     int i;
     if (x)
         for (i = 0; i < n; ++i)
             x[i] = u;
-    if (v)
-        for (i = 0; i < n; ++i) {
-            const ifpc_real t = n > 1 ? IFPC_C(1.0) + (ifpc_real)i / dn : IFPC_C(1.0);
-            v[i] = i % 2 ? -t : t;
+    if (v) {
+        for (i = 0; i + 2 <= n; i += 2) {
+            v[i] = IFPC_C(1.0) + (ifpc_real)i * h;
+            v[i + 1] = -(IFPC_C(1.0) + (ifpc_real)(i + 1) * h);
         }
+        if (i < n)
+            v[i] = IFPC_C(1.0) + (ifpc_real)i * h;
+    }
 }
 
 /* Hager (1984) / Higham (1988, LAPACK dlacon) estimate of ||A^-1||_1, a lower bound that is almost always within
