@@ -132,6 +132,8 @@ class CField:
 #: Python type of every int field of the C structs (any other scalar is a float, any array float64).
 INT_FIELDS = {"integrate_measured": bool, "inertia_weighted": bool, "phase": Phase, "status": Status, "flags": Flag,
               "magic": int, "nj_max": int, "nj": int, "nt": int}
+#: The members of the enum types of INT_FIELDS by int value, filled as met (_read_raw: an enum call per tick is slow).
+_INT_VALUES: dict = {t: {} for t in set(INT_FIELDS.values()) if isinstance(t, type) and issubclass(t, enum.Enum)}
 #: Matrix fields holding one 4 x 4 pose per extremity row (16 columns in C, (ne, 4, 4) in Python).
 POSE_FIELDS = ("ext_pose",)
 
@@ -195,6 +197,9 @@ class _CStruct:
         self.c = T()
         self.layout = layout
         self.views = {f.name: np.ctypeslib.as_array(getattr(self.c, f.name)) for f in layout if f.shape}
+        self.address = ctypes.addressof(self.c)
+        #: the struct's bytes (a writable view: one copy loads a whole struct)
+        self.raw = np.ctypeslib.as_array((ctypes.c_ubyte * ctypes.sizeof(T)).from_buffer(self.c))
 
 
 class ControllerError(RuntimeError):
@@ -397,6 +402,19 @@ class Controller:
         self._scratch_ref = _CStruct(self._ref_t, self._layout[Struct.REF])        # hold_reference
         self._handover_c = _CStruct(self._handover_t, self._layout[Struct.HANDOVER])  # export / import_handover
 
+        # the tick's inputs copied into buffers of fixed address, the C function called with plain addresses
+        self._tick_fn = self.lib.cdll[self.lib.symbol("ifpc_tick")]
+        self._tick_fn.argtypes = [ctypes.c_void_p] * 7
+        self._tick_fn.restype = ctypes.c_int
+        self._in_theta = np.zeros(self.nj, dtype=self._dtype)
+        self._in_dtheta = np.zeros(self.nj, dtype=self._dtype)
+        self._in_pose = np.zeros(16, dtype=self._dtype)
+        self._in_pose44 = self._in_pose.reshape(4, 4)
+        self._out_fields = self._reader(self._out_c)
+        self._state_address = ctypes.addressof(self._state)
+        self._in_addr = (self._in_theta.ctypes.data, self._in_dtheta.ctypes.data, self._in_pose.ctypes.data)
+        self._nj_shape = (self.nj,)
+
         if second_foot == "auto":  # the config's second_foot, recorded in the manifest
             second_foot = self.manifest.robot.second_foot
         if isinstance(second_foot, str):
@@ -481,6 +499,54 @@ class Controller:
                 if f.name in POSE_FIELDS:
                     a = a.reshape(self.ne, 4, 4)
             vals[f.name] = a
+        return vals
+
+    def _reader(self, s: _CStruct) -> tuple:
+        """(ints, reals, arrays) of a struct for _read_raw: the int scalars (name, INT_FIELDS type), the real
+        scalars (name, index) and the arrays (name, start, stop, shape: extremity rows cut to ne, poses 4 x 4),
+        indices in units of the real type (every real field is aligned to it)."""
+        isz = np.dtype(self._dtype).itemsize
+        ints, reals, arrays = [], [], []
+        for f in s.layout:
+            if f.type != FieldType.REAL:
+                ints.append((f.name, INT_FIELDS[f.name]))
+                continue
+            if f.offset % isz:
+                raise RuntimeError(f"ifpc_out_t.{f.name}: offset {f.offset} not aligned to the real type")
+            i = f.offset // isz
+            if not f.shape:
+                reals.append((f.name, i))
+                continue
+            shape = f.shape
+            if len(shape) == 2:
+                shape = (self.ne, 4, 4) if f.name in POSE_FIELDS else (self.ne, shape[1])
+            arrays.append((f.name, i, i + int(np.prod(shape)), shape if len(shape) > 1 else None))
+        if s.raw.size % isz:
+            raise RuntimeError("struct size not a multiple of the real type")
+        return ints, reals, arrays
+
+    def _read_raw(self, s: _CStruct, fields_: tuple) -> dict:
+        """What _read gives (the same values), from one copy of the struct's bytes."""
+        ints, reals, arrays = fields_
+        c = s.c
+        vals = {}
+        for name, typ in ints:
+            v = getattr(c, name)
+            memo = _INT_VALUES.get(typ)
+            if memo is None:  # a plain int type
+                vals[name] = typ(v)
+                continue
+            x = memo.get(v)
+            if x is None:
+                x = memo[v] = typ(v)
+            vals[name] = x
+        real = s.raw.copy().view(self._dtype)
+        if real.dtype != np.float64:
+            real = real.astype(np.float64)
+        for name, i in reals:
+            vals[name] = float(real[i])
+        for name, i, j, shape in arrays:
+            vals[name] = real[i:j] if shape is None else real[i:j].reshape(shape)
         return vals
 
     def _write(self, s: _CStruct, vals: dict, what: str, broadcast: bool) -> None:
@@ -645,12 +711,63 @@ class Controller:
         """
         if not self._ready:
             raise ControllerError(Status.NOT_READY, "tick before reset")
-        t = self._vec(theta, "theta")
-        d = self._vec(dtheta, "dtheta")
+        self._inputs(theta, dtheta, base_pose)
         self._fill_ref(ref, phase)
-        bp = None
+        return self._run_tick(base_pose is not None)
+
+    def reference_table(self, n: int) -> "ReferenceTable":
+        """An empty table of ``n`` packed references (ifpc_ref_t rows) for tick_packed (e.g. every tick of a run,
+        filled before it: ReferenceTable.fields)."""
+        return ReferenceTable(self._ref_c, n, self.ne, np.dtype(self._dtype))
+
+    def tick_packed(self, theta, dtheta, row: np.ndarray, base_pose=None) -> TickResult:
+        """tick() with the reference given as one packed ifpc_ref_t row of a reference_table (``table.raw[k]``):
+        loaded by one copy, the same C inputs as tick() with the Reference that row holds."""
+        if not self._ready:
+            raise ControllerError(Status.NOT_READY, "tick before reset")
+        self._inputs(theta, dtheta, base_pose)
+        self._ref_c.raw[...] = row
+        return self._run_tick(base_pose is not None)
+
+    def _inputs(self, theta, dtheta, base_pose) -> None:
+        """theta, dtheta and base_pose into the input buffers (rounded to float32 for a float folder)."""
+        if getattr(theta, "shape", None) != self._nj_shape and np.shape(theta) != self._nj_shape:
+            raise ValueError(f"theta: expected shape ({self.nj},), got {np.shape(theta)}")
+        if getattr(dtheta, "shape", None) != self._nj_shape and np.shape(dtheta) != self._nj_shape:
+            raise ValueError(f"dtheta: expected shape ({self.nj},), got {np.shape(dtheta)}")
+        self._in_theta[...] = theta
+        self._in_dtheta[...] = dtheta
         if base_pose is not None:
-            bp = np.ascontiguousarray(base_pose, dtype=self._dtype).reshape(16)
-        self.lib.ifpc_tick(self._state, ctypes.byref(self._gains_c.c), self._ptr(t), self._ptr(d),
-                           None if bp is None else self._ptr(bp), ctypes.byref(self._ref_c.c), ctypes.byref(self._out_c.c))
-        return TickResult(**self._read(self._out_c))
+            if np.shape(base_pose) == (4, 4):
+                self._in_pose44[...] = base_pose
+            else:
+                self._in_pose[...] = np.reshape(base_pose, 16)
+
+    def _run_tick(self, with_pose: bool) -> TickResult:
+        theta, dtheta, pose = self._in_addr
+        self._tick_fn(self._state_address, self._gains_c.address, theta, dtheta, pose if with_pose else None,
+                      self._ref_c.address, self._out_c.address)
+        return TickResult(**self._read_raw(self._out_c, self._out_fields))
+
+
+class ReferenceTable:
+    """Packed ifpc_ref_t rows (Controller.reference_table): ``raw`` (n, sizeof) bytes, one row per reference, and
+    ``fields``: numpy views of every field across the rows (name -> (n, ...): Q, iQ, iiQ (n, nt), posture (n, nj),
+    phase (n,) ints, ext_pose (n, ne, 4, 4), ext_vel, ext_acc (n, ne, nt)), in the C real type (assigning float64
+    values rounds them as Controller.tick does). Rows start zero."""
+
+    def __init__(self, proto: _CStruct, n: int, ne: int, real: np.dtype):
+        size = proto.raw.size
+        self.raw = np.zeros((n, size), dtype=np.uint8)
+        self.fields = {}
+        for f in proto.layout:
+            dt = np.dtype({FieldType.REAL: real, FieldType.INT: np.intc, FieldType.UNSIGNED: np.uintc}[f.type])
+            shape = f.shape
+            if len(shape) == 2:  # the extremity rows in use (the C matrix has max(ne, 1) rows)
+                shape = (ne, 4, 4) if f.name in POSE_FIELDS else (ne, shape[1])
+            inner = np.empty(shape, dtype=dt).strides
+            self.fields[f.name] = np.ndarray((n,) + shape, dtype=dt, buffer=self.raw, offset=f.offset,
+                                             strides=(size,) + inner)
+
+    def __len__(self) -> int:
+        return self.raw.shape[0]

@@ -344,3 +344,89 @@ def controller_reference(ref: MotionRef, model, theta=None, dtheta=None, *, base
 def _six(x, planar: bool) -> np.ndarray | None:
     """A twist given with nt rows (planar: x, z, pitch) as 6 rows."""
     return None if x is None else as_six(x) if planar else np.asarray(x, dtype=float)
+
+
+# ----------------------------------------------------------------------------- a whole run's references, packed
+def fill_reference_table(table, refs, model) -> list[int]:
+    """Write into ``table`` (``Controller.reference_table(len(refs))``) what ``controller_reference(refs[k], model,
+    ...)`` gives of row k that depends on time only: Q, iQ, iiQ, posture (``ref.posture``), phase and the pose,
+    twist and acceleration rows of the extremities referenced in B. Returns the indices (model.extremity_names
+    order) of the extremities referenced in S, whose rows need the measured base at each tick
+    (:func:`extremity_rows_in_base`, into ``table.fields``). ValueError unless every ref has the same frames."""
+    from .controller import _phase
+
+    names = list(model.extremity_names)
+    for ref in refs:
+        missing = [n for n in names if n not in ref.extremities]
+        if missing:
+            raise KeyError(f"motion reference has no extremity '{missing[0]}' (has: {', '.join(ref.extremities)})")
+    frames = [refs[0].extremities[n].frame for n in names] if refs else []
+    if any([r.extremities[n].frame for n in names] != frames for r in refs):
+        raise ValueError("the extremities' reference frames change during the run")
+    f = table.fields
+    if not refs:
+        return []
+    f["Q"][...] = np.array([r.Q_inertial for r in refs])
+    f["iQ"][...] = np.array([r.iQ for r in refs])
+    f["iiQ"][...] = np.array([r.iiQ for r in refs])
+    f["posture"][...] = np.array([r.posture for r in refs])
+    f["phase"][...] = [_phase(r.phase) for r in refs]
+    rows = list(PLANAR_ROWS) if model.planar else list(range(6))
+    in_s = [i for i, fr in enumerate(frames) if fr != "B"]
+    # controller_reference moves every extremity through extremity_in_base when one is in S: one in B comes back as is
+    for i, n in enumerate(names):
+        if i in in_s:
+            continue
+        es = [r.extremities[n] for r in refs]
+        pose = np.zeros((len(es), 4, 4))
+        pose[:, :3, :3] = np.array([e.rot for e in es])
+        pose[:, :3, 3] = np.array([e.pos for e in es])
+        pose[:, 3, 3] = 1.0
+        f["ext_pose"][:, i] = pose
+        f["ext_vel"][:, i] = np.array([np.concatenate([e.vel, e.omega]) for e in es])[:, rows]
+        f["ext_acc"][:, i] = np.array([np.concatenate([e.acc, e.domega]) for e in es])[:, rows]
+    return in_s
+
+
+def extremity_rows_in_base(e: ExtremityRef, base_pose, base_twist, base_acc, planar: bool):
+    """(pose (4, 4), twist (nt,), acceleration (nt,)) of ``e`` in B as controller_reference writes them for an
+    extremity referenced in S, with the measured base (``base_twist``, ``base_acc``: 6 rows or nt rows planar, or
+    None: at rest): :func:`extremity_in_base`'s arithmetic, its five rotations by R^T in one stacked product."""
+    T = np.asarray(base_pose, dtype=float)
+    R = T[:3, :3]
+    ox, oy, oz = T[:3, 3].tolist()
+    tw = (0.0,) * 6 if base_twist is None else _six(base_twist, planar).tolist()
+    ac = (0.0,) * 6 if base_acc is None else _six(base_acc, planar).tolist()
+    vox, voy, voz, wx, wy, wz = tw
+    aox, aoy, aoz, dwx, dwy, dwz = ac
+    px, py, pz = e.pos.tolist()
+    vx, vy, vz = e.vel.tolist()
+    ax, ay, az = e.acc.tolist()
+    ex, ey, ez = e.omega.tolist()
+    dex, dey, dez = e.domega.tolist()
+    rx, ry, rz = px - ox, py - oy, pz - oz                         # r = p - o_B
+    drx, dry, drz = vx - vox, vy - voy, vz - voz                   # dr = v - v_B0
+    ux = drx - (wy * rz - wz * ry)                                 # u = dr - w x r
+    uy = dry - (wz * rx - wx * rz)
+    uz = drz - (wx * ry - wy * rx)
+    ddx, ddy, ddz = ax - aox, ay - aoy, az - aoz                   # ddr = a - a_B0
+    qx, qy, qz = ex - wx, ey - wy, ez - wz                         # wr = w_S - w
+    # ddr - dw x r - w x dr - w x u
+    acx = ddx - (dwy * rz - dwz * ry) - (wy * drz - wz * dry) - (wy * uz - wz * uy)
+    acy = ddy - (dwz * rx - dwx * rz) - (wz * drx - wx * drz) - (wz * ux - wx * uz)
+    acz = ddz - (dwx * ry - dwy * rx) - (wx * dry - wy * drx) - (wx * uy - wy * ux)
+    # dw_S - dw - w x wr
+    dqx = dex - dwx - (wy * qz - wz * qy)
+    dqy = dey - dwy - (wz * qx - wx * qz)
+    dqz = dez - dwz - (wx * qy - wy * qx)
+    RT = R.T
+    p, v, a, w, dw = np.matmul(RT, np.array([[rx, ry, rz], [ux, uy, uz], [acx, acy, acz], [qx, qy, qz],
+                                             [dqx, dqy, dqz]])[:, :, None]).reshape(5, 3)
+    pose = np.zeros((4, 4))
+    pose[:3, :3] = RT @ e.rot
+    pose[:3, 3] = p
+    pose[3, 3] = 1.0
+    if planar:
+        rows = list(PLANAR_ROWS)
+        return pose, np.concatenate([v, w])[rows], np.concatenate([a, dw])[rows]
+    return pose, np.concatenate([v, w]), np.concatenate([a, dw])

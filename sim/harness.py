@@ -57,6 +57,10 @@ counts what it would clamp at the tick's state: the log columns ``tau_sat`` (joi
 ``tau_sat_ticks`` (ticks with a saturated joint) and ``tau_sat_joint_ticks`` (their sum).
 With pushes the physics steps run one by one, each after its push force is set.
 
+The loop itself runs with Python's cyclic garbage collector paused (restored after the run: the loop creates
+no reference cycles, and a collection walking the run's references and log would stall a tick at random), and
+:class:`Log` keeps each row as one tuple until its columns are read.
+
 A :class:`Sample` is what one tick measures: the joint state and base pose the
 controller is given (as a real robot's encoders and IMU would give them), the
 ground wrench at RF from the contacts and from the ankle force/torque sensors,
@@ -66,6 +70,7 @@ ZMPs, CoM, extremity poses (in B, and in S), foot tilt and slip.
 from __future__ import annotations
 
 import csv
+import gc
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -118,22 +123,52 @@ class Sample:
 
 
 class Log:
-    """Columns of per-tick values; ``add(row)`` appends (missing columns get NaN)."""
+    """Columns of per-tick values; ``add(row)`` appends (missing columns get NaN).
+
+    Rows are kept as they come (one tuple of values per row while the rows keep the same keys, as a run's
+    do) and turned into the columns on the first read of ``columns``: a row costs one tuple, not one list
+    append per column."""
 
     def __init__(self):
-        self.columns: dict[str, list] = {}
+        self._columns: dict[str, list] = {}
         self.n = 0
+        self._keys = None   # the keys of the pending rows, in row order
+        self._rows = []     # the pending rows' values (tuples, in _keys order)
+
+    @property
+    def columns(self) -> dict[str, list]:
+        """Column name -> one value per row (in the order the columns first appeared)."""
+        if self._rows:
+            self._flush()
+        return self._columns
+
+    @columns.setter
+    def columns(self, value: dict) -> None:
+        self._keys, self._rows = None, []
+        self._columns = value
 
     def add(self, row: Mapping):
-        for k, v in row.items():
-            col = self.columns.get(k)
-            if col is None:
-                col = self.columns[k] = [math.nan] * self.n
-            col.append(v)
+        keys = tuple(row)
+        if keys != self._keys:
+            if self._rows:
+                self._flush()
+            self._keys = keys
+        self._rows.append(tuple(row.values()))
         self.n += 1
-        for col in self.columns.values():
-            if len(col) < self.n:
-                col.append(math.nan)
+
+    def _flush(self) -> None:
+        """The pending rows into the columns: a column they lack gets NaN, a new one NaN for the rows before."""
+        rows, cols, n = self._rows, self._columns, self.n
+        n0 = n - len(rows)
+        for k, vals in zip(self._keys, zip(*rows)):
+            col = cols.get(k)
+            if col is None:
+                col = cols[k] = [math.nan] * n0
+            col.extend(vals)
+        for col in cols.values():
+            if len(col) < n:
+                col.extend([math.nan] * (n - len(col)))
+        self._rows = []
 
     def array(self, name: str) -> np.ndarray:
         return np.asarray(self.columns[name], dtype=float)
@@ -206,9 +241,13 @@ class Harness:
         # angle mode: the ends of the physics steps of a period (a column: one row per step), then the period's end
         self._taus = np.append(ts * np.arange(1, self.substeps + 1), self.control_dt).reshape(-1, 1)
         self._taus_factors = None
+        self._kv_kp = None          # (kv, kp, kv / kp) of the world's servos
         self._end = None            # (position, velocity) servo targets at the end of the current period
         self._ctrl = None           # (substeps, nj) servo controls of the current period's physics steps
         self._history = None if self.torque or not ctrl_history else _CtrlHistory.of(world, self.substeps)
+        act = [int(a) for a in np.asarray(world.theta_act).ravel()]
+        self._act_slice = (slice(act[0], act[0] + len(act)) if act and act == list(range(act[0], act[0] + len(act)))
+                           else world.theta_act)
         #: external forces applied every physics step (an :class:`ifpc.sim.faults.PushSchedule`), or None
         self.pushes = None
 
@@ -236,35 +275,57 @@ class Harness:
     def sample(self) -> Sample:
         w, m, d = self.world, self.world.model, self.world.data
         st = measure.state(w)
-        rf = d.site_xpos[w.support.site].copy()
+        plan = self._site_plan
+        # every site the sample reads, in one gather: the support site, the feet's sole sites, their F/T sites,
+        # the frames' sites (fresh arrays: the sample's poses are views of them)
+        X = d.site_xpos[plan["sites"]]
+        M = d.site_xmat[plan["sites"]].reshape(-1, 3, 3)
+        rf = X[0]
         foot_w = measure.contact_wrenches(w, rf)
         wrench = sum(foot_w.values(), np.zeros(6))
-        wrench_ft = measure.ft_wrench(w, rf)
-        R_s = d.site_xmat[w.support.site].reshape(3, 3).copy()
-        feet = {f.name: measure.foot_pose(w, f) for f in w.feet}
+        ft = plan["ft"]
+        wrench_ft = measure._ft_sum(w, plan["ft_index"], M[ft], X[ft].tolist(), rf.tolist()) if w.feet else np.zeros(6)
+        R_s = M[0]
+        feet = {f.name: (M[j], X[j]) for f, j in zip(w.feet, plan["feet"])}
         TB = st.base_pose
-        TBinv = np.eye(4)
-        TBinv[:3, :3] = TB[:3, :3].T
-        TBinv[:3, 3] = -TB[:3, :3].T @ TB[:3, 3]
-        vb = st.base_twist  # (lin, ang) at B's origin, S axes
+        RB = TB[:3, :3]
+        RBT = RB.T
+        TBinv = np.zeros((4, 4))
+        TBinv[:3, :3] = RBT
+        TBinv[:3, 3] = -RBT @ TB[:3, 3]
+        TBinv[3, 3] = 1.0
         frames_B, frames_S, vel_B = {}, {}, {}
-        buf = np.zeros(6)
-        for name, (kind, i) in self.frames.items():
-            T = np.eye(4)
-            if kind == mujoco.mjtObj.mjOBJ_BODY:
-                T[:3, :3] = d.xmat[i].reshape(3, 3)
-                T[:3, 3] = d.xpos[i]
-            else:
-                T[:3, :3] = d.site_xmat[i].reshape(3, 3)
-                T[:3, 3] = d.site_xpos[i]
-            frames_S[name] = T
-            frames_B[name] = TBinv @ T
-            mujoco.mj_objectVelocity(m, d, kind, i, buf, 0)  # (rot, lin) at the frame origin, world axes
-            v_lin = buf[3:] - vb[:3] - measure.cross3(vb[3:], T[:3, 3] - TB[:3, 3])
-            v_ang = buf[:3] - vb[3:]
-            vel_B[name] = np.concatenate([TB[:3, :3].T @ v_lin, TB[:3, :3].T @ v_ang])
+        if self.frames:
+            names, kinds, ids, bodies, sites = self._frame_index
+            k = len(names)
+            T = np.zeros((k, 4, 4))
+            T[:, 3, 3] = 1.0
+            rows, objs = bodies
+            if rows is not None:  # rows of T (or all of them: slice(None)), the bodies' ids (or a slice of them)
+                T[rows, :3, :3] = d.xmat[objs].reshape(-1, 3, 3)
+                T[rows, :3, 3] = d.xpos[objs]
+            rows = sites[0]
+            if rows is not None:  # the sites' rows of X and M
+                T[rows, :3, :3] = M[plan["frames"]]
+                T[rows, :3, 3] = X[plan["frames"]]
+            TinB = np.matmul(TBinv, T)
+            buf = np.zeros((k, 6))
+            for j in range(k):  # (rot, lin) at the frame origin, world axes
+                mujoco.mj_objectVelocity(m, d, kinds[j], ids[j], buf[j], 0)
+            bvx, bvy, bvz, bwx, bwy, bwz = st.base_twist.tolist()  # (lin, ang) at B's origin, S axes
+            ox, oy, oz = TB[:3, 3].tolist()
+            rel = []
+            for (rx, ry, rz, vx, vy, vz), (px, py, pz) in zip(buf.tolist(), T[:, :3, 3].tolist()):
+                ax, ay, az = px - ox, py - oy, pz - oz
+                # v - v_B - w_B x (p - o_B), and the angular velocity relative to B
+                rel.append((vx - bvx - (bwy * az - bwz * ay), vy - bvy - (bwz * ax - bwx * az),
+                            vz - bvz - (bwx * ay - bwy * ax)))
+                rel.append((rx - bwx, ry - bwy, rz - bwz))
+            vel = np.matmul(RBT, np.array(rel)[:, :, None]).reshape(k, 6)
+            for j, name in enumerate(names):
+                frames_S[name], frames_B[name], vel_B[name] = T[j], TinB[j], vel[j]
         tilt = measure.tilt_deg(R_s)
-        base_tilt = measure.tilt_deg(TB[:3, :3])
+        base_tilt = measure.tilt_deg(RB)
         fell = bool(st.com[2] < self.fall_height * self.com0[2] or base_tilt > self.fall_tilt_deg)
         return Sample(
             t=float(d.time), state=st, wrench=wrench, wrench_ft=wrench_ft, foot_wrenches=foot_w,
@@ -273,13 +334,51 @@ class Harness:
             vel_B=vel_B, ncon=int(d.ncon), fell=fell,
             theta_servo=None if self._end is None else self._end[0].copy())
 
+    @property
+    def _site_plan(self) -> dict:
+        """The sites sample() gathers (support, feet, F/T, frame sites) and where each role's rows are."""
+        plan = self.__dict__.get("_site_plan_cache")
+        if plan is None or plan["frames_of"] is not self.frames:
+            w = self.world
+            nf = len(w.feet)
+            frame_sites = [int(i) for k, i in self.frames.values() if k == mujoco.mjtObj.mjOBJ_SITE]
+            sites = [w.support.site] + [f.site for f in w.feet] + [f.ft_site for f in w.feet] + frame_sites
+            plan = self.__dict__["_site_plan_cache"] = {
+                "frames_of": self.frames, "sites": np.array(sites, dtype=np.intp),
+                "feet": list(range(1, 1 + nf)), "ft": slice(1 + nf, 1 + 2 * nf),
+                "frames": slice(1 + 2 * nf, 1 + 2 * nf + len(frame_sites)),
+                "ft_index": measure._ft_index(w, w.feet) if nf else None}
+        return plan
+
+    @property
+    def _frame_index(self) -> tuple:
+        """(names, kinds, ids, (rows, body ids), (rows, site ids)) of ``frames``, for reading them all at once."""
+        cached = self.__dict__.get("_frame_index_cache")
+        if cached is None or cached[0] is not self.frames:
+            names = list(self.frames)
+            kinds = [k for k, _ in self.frames.values()]
+            ids = [int(i) for _, i in self.frames.values()]
+            sel = {}
+            for kind in (mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_SITE):
+                rows = [j for j, k in enumerate(kinds) if k == kind]
+                objs = [i for k, i in zip(kinds, ids) if k == kind]
+                if not rows:
+                    sel[kind] = (None, None)
+                    continue
+                rows = slice(None) if len(rows) == len(kinds) else np.array(rows, dtype=np.intp)
+                contiguous = objs == list(range(objs[0], objs[0] + len(objs)))
+                sel[kind] = (rows, slice(objs[0], objs[0] + len(objs)) if contiguous else np.array(objs, dtype=np.intp))
+            cached = self.__dict__["_frame_index_cache"] = (
+                self.frames, (names, kinds, ids, sel[mujoco.mjtObj.mjOBJ_BODY], sel[mujoco.mjtObj.mjOBJ_SITE]))
+        return cached[1]
+
     # -- actuation --------------------------------------------------------------------
     def command(self, theta_ref, dtheta_ref=None) -> None:
         """Set the servo references for the coming control period."""
         theta_ref = np.asarray(theta_ref, dtype=float)
         if theta_ref.shape != (self.world.nj,):
             raise ValueError(f"theta_ref: expected shape ({self.world.nj},), got {theta_ref.shape}")
-        if not np.all(np.isfinite(theta_ref)):
+        if not np.isfinite(theta_ref).all():
             raise FloatingPointError("theta_ref is not finite")
         if self._seg is not None:  # where the servo target is now: the end of the last segment
             self._seg_start = self._end
@@ -301,7 +400,11 @@ class Harness:
         pos, vel = self.servo_targets(self._taus)
         n = self.substeps
         self._end = (pos[n], vel[n])
-        self._ctrl = pos[:n] + (self.world.kv / self.world.kp) * vel[:n]
+        w = self.world
+        ratio = self._kv_kp
+        if ratio is None or ratio[0] is not w.kv or ratio[1] is not w.kp:
+            ratio = self._kv_kp = (w.kv, w.kp, w.kv / w.kp)
+        self._ctrl = pos[:n] + ratio[2] * vel[:n]
 
     def set_torque(self, tau) -> None:
         """Set the motor torques for the coming control period (torque mode)."""
@@ -329,10 +432,11 @@ class Harness:
             # lands on theta_k - h/2 dtheta_k (zero when the references are consistent)
             ps, vs = self._seg_start
             a = (v1 - vs) / h
+            half_a = 0.5 * a
             end = p1 - 0.5 * h * v1
-            corr = end - (ps + vs * h + 0.5 * a * h * h)
+            corr = end - (ps + vs * h + half_a * h * h)
             smooth, dsmooth = self._factors(tau)
-            return (ps + vs * tau + 0.5 * a * tau * tau + corr * smooth,
+            return (ps + vs * tau + half_a * tau * tau + corr * smooth,
                     vs + a * tau + corr * dsmooth / h)
         h00, h10, h01, h11, d00, d10, d01, d11 = self._factors(tau)
         pos = h00 * p0 + h10 * h * v0 + h01 * p1 + h11 * h * v1
@@ -382,6 +486,7 @@ class Harness:
                     self.pushes.apply(d)
                 mujoco.mj_step(m, d)
             return
+        act = self._act_slice  # the servos' actuators (a slice when they are consecutive)
         hist.load(d, ctrl)
         m.actuator_delay[act] = hist.delay
         try:
@@ -431,6 +536,10 @@ class Harness:
         meta = {"fell": False, "t_fall": None, "stopped": None, "ticks": 0}
         if self.torque:
             meta["tau_sat_ticks"] = meta["tau_sat_joint_ticks"] = 0
+        # no cyclic garbage collection in the loop: it allocates no reference cycles, and a collection walking
+        # the run's references and log (tens of thousands of objects) would stall ticks at random
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
         try:
             for k in range(n + 1):
                 s = self.sample()
@@ -455,12 +564,14 @@ class Harness:
                 if self.torque:
                     self.set_torque(cmd.tau)
                 self.advance()
-                if not np.all(np.isfinite(self.world.data.qpos)):
+                if not np.isfinite(self.world.data.qpos).all():
                     meta["fell"], meta["t_fall"], meta["stopped"] = True, t, "diverged"
                     break
                 if bar is not None:
                     bar.update(1)
         finally:
+            if gc_was_enabled:
+                gc.enable()
             if bar is not None:
                 bar.close()
         meta["wall_time"] = time.perf_counter() - wall0
@@ -501,6 +612,11 @@ class _CtrlHistory:
         self.offsets = (k - (nsample - substeps) - 0.5) * ts - self.delay
         self.rows = np.maximum(k - (nsample - substeps), 0)
         self._slots = {}  # cursor -> (timestamp indices, value indices), (nj, nsample) each, in ring order
+        self._cursor = int(self.adr[0] + 1)
+        # the buffers one after the other (as MuJoCo lays them out): one block of rows, filled by slices
+        width = 2 + 2 * nsample
+        self._block = (slice(int(self.adr[0]), int(self.adr[0]) + width * self.adr.size), (self.adr.size, width)) \
+            if np.array_equal(self.adr, self.adr[0] + width * np.arange(self.adr.size)) else None
 
     @classmethod
     def of(cls, world: World, substeps: int):
@@ -516,33 +632,42 @@ class _CtrlHistory:
     def load(self, d, ctrl: np.ndarray) -> None:
         """Fill the buffers for the period starting now with ``ctrl`` (substeps, nj): step j applies ``ctrl[j]``."""
         h = d.history
-        c = int(h[self.adr[0] + 1])  # the servos step together: one cursor
+        c = int(h[self._cursor])  # the servos step together: one cursor
+        if self._block is not None:
+            n = self.n
+            blk = h[self._block[0]].reshape(self._block[1])
+            times, vals = d.time + self.offsets, ctrl.T[:, self.rows]
+            s = (c + 1) % n  # the oldest slot: the ring from there is s..n-1, then 0..s-1
+            blk[:, 2 + s:2 + n] = times[:n - s]
+            blk[:, 2:2 + s] = times[n - s:]
+            blk[:, 2 + n + s:] = vals[:, :n - s]
+            blk[:, 2 + n:2 + n + s] = vals[:, n - s:]
+            return
         idx = self._slots.get(c)
         if idx is None:
             ring = self.adr.reshape(-1, 1) + 2 + (c + 1 + np.arange(self.n)) % self.n  # oldest first
             idx = self._slots[c] = (ring, ring + self.n)
         h[idx[0]] = d.time + self.offsets
-        h[idx[1]] = ctrl[self.rows].T
+        h[idx[1]] = ctrl.T[:, self.rows]
 
 
 def default_columns(s: Sample, world: World) -> dict:
     """The measured columns every run logs (planar: x, z and pitch only)."""
-    st = s.state
-    row = {"com_x": st.com[0], "com_z": st.com[2]}
-    if not world.planar:
-        row["com_y"] = st.com[1]
-    w, wf = s.wrench, s.wrench_ft
+    cx, cy, cz = s.state.com.tolist()
+    row = {"com_x": cx, "com_z": cz}
+    fx, fy, fz, tx, ty, tz = s.wrench.tolist()
+    gx, gy, gz, ux, uy, uz = s.wrench_ft.tolist()
+    (zx, zy), (zfx, zfy) = s.zmp.tolist(), s.zmp_ft.tolist()
     if world.planar:
-        row.update(fx=w[0], fz=w[2], ty=w[4], fx_ft=wf[0], fz_ft=wf[2], ty_ft=wf[4],
-                   zmp_x=s.zmp[0], zmp_x_ft=s.zmp_ft[0])
+        row.update(fx=fx, fz=fz, ty=ty, fx_ft=gx, fz_ft=gz, ty_ft=uy, zmp_x=zx, zmp_x_ft=zfx)
     else:
-        row.update(fx=w[0], fy=w[1], fz=w[2], tx=w[3], ty=w[4], tz=w[5],
-                   fx_ft=wf[0], fy_ft=wf[1], fz_ft=wf[2], tx_ft=wf[3], ty_ft=wf[4], tz_ft=wf[5],
-                   zmp_x=s.zmp[0], zmp_y=s.zmp[1], zmp_x_ft=s.zmp_ft[0], zmp_y_ft=s.zmp_ft[1])
+        row["com_y"] = cy
+        row.update(fx=fx, fy=fy, fz=fz, tx=tx, ty=ty, tz=tz, fx_ft=gx, fy_ft=gy, fz_ft=gz, tx_ft=ux, ty_ft=uy, tz_ft=uz,
+                   zmp_x=zx, zmp_y=zy, zmp_x_ft=zfx, zmp_y_ft=zfy)
         for name, fw in s.foot_wrenches.items():
-            row[f"fz_{name}"] = fw[2]
-    row.update(foot_tilt_deg=s.tilt_deg, foot_slip=s.slip, rf_x=s.rf[0], rf_y=s.rf[1], rf_z=s.rf[2],
-               ncon=s.ncon, fell=int(s.fell))
+            row[f"fz_{name}"] = float(fw[2])
+    rx, ry, rz = s.rf.tolist()
+    row.update(foot_tilt_deg=s.tilt_deg, foot_slip=s.slip, rf_x=rx, rf_y=ry, rf_z=rz, ncon=s.ncon, fell=int(s.fell))
     return row
 
 

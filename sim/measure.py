@@ -22,8 +22,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ifpc.conventions import G0, PLANAR_ROWS, zmp_from_wrench
-from ifpc.sim.convert import spatial_rotlin_to_linang
+from ifpc.conventions import G0, PLANAR_ROWS
 
 __all__ = ["contact_wrench", "contact_wrenches", "ft_wrench", "foot_ft_wrench", "zmp", "planar", "State", "state",
            "foot_pose", "tilt_deg"]
@@ -44,34 +43,87 @@ def _moved(f, t_about_p, p, ref):
     return t_about_p + cross3(p - ref, f)
 
 
+def cross_rows(a, b) -> np.ndarray:
+    """Row-wise a x b of (..., 3) arrays (broadcasting): the same products and differences as :func:`cross3`."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _sole_geoms(world) -> dict:
+    """Foot index (in world.feet) of each sole geom id, cached on the world."""
+    cached = world.__dict__.get("_ifpc_sole_geoms")
+    if cached is None:
+        cached = world.__dict__["_ifpc_sole_geoms"] = {int(f.sole_geom): k for k, f in enumerate(world.feet)}
+    return cached
+
+
 def contact_wrenches(world, point=None) -> dict:
     """Ground wrench (6,) under each foot (by foot name) from MuJoCo's contact forces, about ``point``
-    (default RF: the support site), world = S axes; one pass over the contacts."""
+    (default RF: the support site), world = S axes; one pass over the contacts.
+
+    Every contact between the floor and a sole with constraint rows: its force and torque in its contact frame
+    (rows: normal, tangent 1, tangent 2) as ``mj_contactForce`` gives them (decoded here from ``efc_force`` for
+    a pyramidal cone with condim 3, the same sums), rotated to S axes (one stacked product for all), the torque
+    moved to ``point`` and summed per foot from zero in contact order."""
     m, d = world.model, world.data
     ref = d.site_xpos[world.support.site] if point is None else np.asarray(point, dtype=float)
-    by_geom = {f.sole_geom: f.name for f in world.feet}
-    out = {f.name: np.zeros(6) for f in world.feet}
-    floor = world.floor_geom
-    buf = np.zeros(6)
-    for i in range(d.ncon):
-        c = d.contact[i]
-        g1, g2 = int(c.geom1), int(c.geom2)
-        if g1 == floor and g2 in by_geom:
-            sign, foot = 1.0, by_geom[g2]   # the contact force acts on geom2 along +normal (geom1 -> geom2)
-        elif g2 == floor and g1 in by_geom:
-            sign, foot = -1.0, by_geom[g1]
-        else:
-            continue
-        if c.efc_address < 0:
-            continue
-        mujoco.mj_contactForce(m, d, i, buf)
-        frame = c.frame.reshape(3, 3)  # rows: normal, tangent 1, tangent 2
-        f = sign * (frame.T @ buf[:3])
-        t = sign * (frame.T @ buf[3:])
-        w = out[foot]
-        w[:3] += f
-        w[3:] += _moved(f, t, c.pos, ref)
-    return out
+    feet = world.feet
+    acc = [[0.0] * 6 for _ in feet]
+    if d.ncon:
+        con = d.contact
+        by_geom = _sole_geoms(world)
+        floor = world.floor_geom
+        sel, signs, which, adrs = [], [], [], []
+        for i, ((g1, g2), adr) in enumerate(zip(con.geom.tolist(), con.efc_address.tolist())):
+            if g1 == floor and g2 in by_geom:
+                sign, foot = 1.0, by_geom[g2]   # the contact force acts on geom2 along +normal (geom1 -> geom2)
+            elif g2 == floor and g1 in by_geom:
+                sign, foot = -1.0, by_geom[g1]
+            else:
+                continue
+            if adr < 0:
+                continue
+            sel.append(i)
+            signs.append(sign)
+            which.append(foot)
+            adrs.append(adr)
+        if sel:
+            torque = None
+            if len(sel) == sel[-1] + 1:  # every contact from the first (the usual case): slices, not copies
+                sel = slice(0, len(sel))
+            if m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and all(x == 3 for x in con.dim[sel].tolist()):
+                # mju_decodePyramid: f_n = sum of the 4 pyramid forces (from 0), f_ti = (p_2i - p_2i+1) mu_i
+                efc = d.efc_force.tolist()
+                local = []
+                for a, (mu1, mu2) in zip(adrs, con.friction[sel, :2].tolist()):
+                    p0, p1, p2, p3 = efc[a:a + 4]
+                    local.append((0.0 + p0 + p1 + p2 + p3, (p0 - p1) * mu1, (p2 - p3) * mu2))
+                local = np.array(local)
+            else:
+                buf = np.zeros((len(adrs), 6))
+                for j, i in enumerate(range(sel.stop) if isinstance(sel, slice) else sel):
+                    mujoco.mj_contactForce(m, d, i, buf[j])
+                local = buf[:, :3]
+                if np.any(buf[:, 3:]):
+                    torque = buf[:, 3:]
+            frame_T = con.frame[sel].reshape(-1, 3, 3).transpose(0, 2, 1)
+            f = np.matmul(frame_T, local[:, :, None]).reshape(-1, 3).tolist()
+            # without contact torques (condim 3) frame^T 0 = +-0 adds nothing to the sums below
+            t = ([(0.0, 0.0, 0.0)] * len(adrs) if torque is None
+                 else np.matmul(frame_T, torque[:, :, None]).reshape(-1, 3).tolist())
+            rx, ry, rz = ref.tolist()
+            for (px, py, pz), (fx, fy, fz), (tx, ty, tz), sign, k in zip(con.pos[sel].tolist(), f, t, signs, which):
+                fx, fy, fz = sign * fx, sign * fy, sign * fz
+                tx, ty, tz = sign * tx, sign * ty, sign * tz
+                ax, ay, az = px - rx, py - ry, pz - rz
+                w = acc[k]
+                w[0] += fx
+                w[1] += fy
+                w[2] += fz
+                w[3] += tx + (ay * fz - az * fy)
+                w[4] += ty + (az * fx - ax * fz)
+                w[5] += tz + (ax * fy - ay * fx)
+    return {f.name: np.array(acc[k]) for k, f in enumerate(feet)}
 
 
 def contact_wrench(world, point=None, feet=None) -> np.ndarray:
@@ -106,17 +158,64 @@ def foot_ft_wrench(world, foot, point=None) -> np.ndarray:
 
 
 def ft_wrench(world, point=None, feet=None) -> np.ndarray:
-    """Sum of :func:`foot_ft_wrench` over ``feet`` (default all)."""
-    return sum((foot_ft_wrench(world, f, point) for f in (world.feet if feet is None else feet)), np.zeros(6))
+    """Sum of :func:`foot_ft_wrench` over ``feet`` (default all): the same arithmetic, the rotations of every
+    foot in one stacked product."""
+    d = world.data
+    feet = world.feet if feet is None else feet
+    if not feet:
+        return np.zeros(6)
+    ref = d.site_xpos[world.support.site] if point is None else np.asarray(point, dtype=float)
+    idx = _ft_index(world, feet)
+    return _ft_sum(world, idx, d.site_xmat[idx["site"]].reshape(-1, 3, 3), d.site_xpos[idx["site"]].tolist(),
+                   ref.tolist())
+
+
+def _ft_sum(world, idx, R, p, ref) -> np.ndarray:
+    """ft_wrench from the F/T sites' orientations R (nf, 3, 3), positions p and the point ref (lists)."""
+    d = world.data
+    sens = d.sensordata
+    f_par = np.matmul(R, sens[idx["force"]][:, :, None])[:, :, 0].tolist()
+    t_par = np.matmul(R, sens[idx["torque"]][:, :, None])[:, :, 0].tolist()
+    rx, ry, rz = ref
+    acc = [0.0] * 6
+    for (fx, fy, fz), (tx, ty, tz), (px, py, pz), (cx, cy, cz), (gx, gy, gz) in zip(
+            f_par, t_par, p, d.subtree_com[idx["body"]].tolist(), idx["w_grav"]):
+        # f = -f_par + w_grav; t = -(t_par + (p - ref) x f_par) + (c - ref) x w_grav  (foot_ft_wrench)
+        ax, ay, az = px - rx, py - ry, pz - rz
+        bx, by, bz = cx - rx, cy - ry, cz - rz
+        w = (-fx + gx, -fy + gy, -fz + gz,
+             -(tx + (ay * fz - az * fy)) + (by * gz - bz * gy),
+             -(ty + (az * fx - ax * fz)) + (bz * gx - bx * gz),
+             -(tz + (ax * fy - ay * fx)) + (bx * gy - by * gx))
+        for i in range(6):
+            acc[i] += w[i]
+    return np.array(acc)
+
+
+def _ft_index(world, feet) -> dict:
+    """The F/T sites, sensor addresses, bodies and compensated weights of ``feet``, cached on the world."""
+    cache = world.__dict__.setdefault("_ifpc_ft_index", {})
+    key = tuple(f.name for f in feet)
+    idx = cache.get(key)
+    if idx is None:
+        idx = cache[key] = {
+            "site": np.array([f.ft_site for f in feet], dtype=np.intp),
+            "force": np.array([np.arange(f.force_adr, f.force_adr + 3) for f in feet], dtype=np.intp),
+            "torque": np.array([np.arange(f.torque_adr, f.torque_adr + 3) for f in feet], dtype=np.intp),
+            "body": np.array([f.ft_body for f in feet], dtype=np.intp),
+            "w_grav": [(0.0, 0.0, float(f.subtree_mass * G0)) for f in feet],  # minus the weight: m g e_z
+        }
+    return idx
 
 
 def zmp(wrench, min_fz: float = 1e-6) -> np.ndarray:
     """ZMP (x, y) relative to the wrench's reference point: x = -ty/fz, y = tx/fz (eq. 6; NaN without
     contact, f_z <= min_fz)."""
     w = np.asarray(wrench, dtype=float)
-    if w[2] <= min_fz:
+    fz = w[2]
+    if fz <= min_fz:
         return np.array([np.nan, np.nan])
-    return zmp_from_wrench(w)
+    return np.array([-w[4] / fz, w[3] / fz])  # ifpc.conventions.zmp_from_wrench of one wrench
 
 
 def foot_pose(world, foot) -> tuple[np.ndarray, np.ndarray]:
@@ -127,7 +226,9 @@ def foot_pose(world, foot) -> tuple[np.ndarray, np.ndarray]:
 
 def tilt_deg(R) -> float:
     """Angle (deg) between a frame's z axis and the vertical."""
-    return float(np.degrees(np.arccos(np.clip(np.asarray(R)[2, 2], -1.0, 1.0))))
+    c = float(R[2][2])
+    c = 1.0 if c > 1.0 else -1.0 if c < -1.0 else c  # clipped to [-1, 1] (NaN stays NaN)
+    return float(np.degrees(np.arccos(c)))
 
 
 @dataclass
@@ -143,22 +244,28 @@ class State:
     momentum: np.ndarray    # (6,) (m dr_G ; r_G x m dr_G + L_G) about the origin of S, S axes
 
 
+_LINANG = np.array([3, 4, 5, 0, 1, 2])  # MuJoCo (rot, lin) -> (lin, ang)
+
+
 def state(world) -> State:
     """Measured state (needs ``mj_forward``/``mj_step`` to have run; subtree velocities are computed here)."""
     m, d = world.model, world.data
-    theta = d.qpos[world.theta_qadr].copy()
-    dtheta = d.qvel[world.theta_dadr].copy()
+    theta = d.qpos[world.theta_qadr]   # fancy indexing: copies
+    dtheta = d.qvel[world.theta_dadr]
     b = world.base_body
-    T = np.eye(4)
+    T = np.zeros((4, 4))
     T[:3, :3] = d.xmat[b].reshape(3, 3)
     T[:3, 3] = d.xpos[b]
+    T[3, 3] = 1.0
     v = np.zeros(6)
     mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
     mujoco.mj_subtreeVel(m, d)
     r = world.root_body
     com = d.subtree_com[r].copy()
     vcom = d.subtree_linvel[r].copy()
-    lin = world.mass * vcom
-    ang = cross3(com, lin) + d.subtree_angmom[r]
-    return State(theta, dtheta, T, spatial_rotlin_to_linang(v), com, vcom, np.concatenate([lin, ang]))
-
+    mass = world.mass
+    lx, ly, lz = (mass * x for x in vcom.tolist())             # m dr_G
+    cx, cy, cz = com.tolist()
+    hx, hy, hz = d.subtree_angmom[r].tolist()
+    momentum = np.array([lx, ly, lz, (cy * lz - cz * ly) + hx, (cz * lx - cx * lz) + hy, (cx * ly - cy * lx) + hz])
+    return State(theta, dtheta, T, v[_LINANG], com, vcom, momentum)

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ifpc.runtime.references import controller_reference
+from ifpc.runtime.references import controller_reference, extremity_rows_in_base, fill_reference_table
 from ifpc.sim.faults import Faults, PushSchedule, Sensors
 from ifpc.sim.harness import Command, Harness, Log, posture_hold
 from ifpc.sim.torque import joint_torques, share_wrench, torque_command
@@ -273,6 +273,38 @@ class _ControllerPolicy:
         self.base_acc_ff = True
         self.dt = sc.dt
         self.joints = {"t": [], "theta": [], "theta_ref": []}
+        planar = world.planar
+        # what depends on time only, for every tick at once: the reference columns of the log and, for the
+        # C controller, its references packed (ifpc_ref_t rows; the extremities referenced in S are moved
+        # into B with the measured base at each tick)
+        self._ref_rows = [_ref_row(r, r.Q_RF, planar) for r in refs]
+        self._table, self._in_s = None, []
+        if hasattr(ctrl, "tick_packed") and refs:
+            try:
+                table = ctrl.reference_table(len(refs))
+                self._in_s = fill_reference_table(table, refs, model)
+                self._table = table
+            except ValueError:  # frames that change during the run: a Reference per tick
+                self._table = None
+        self._err_cols = [f"ctrl_err_{name}" for name in ctrl.extremity_names]
+        self._err_rows = slice(0, 2 if planar else 3)
+        self._ext_cols = _ExtremityColumns(spec, planar)
+
+    def _tick(self, k, ref, st, base_acc):
+        """The controller's tick on the measured state ``st``: the packed references of tick k (its S-frame
+        extremities moved into B with the measured base), or controller_reference's Reference."""
+        table = self._table
+        if table is None:
+            cref = controller_reference(ref, self.model, st.theta, st.dtheta, base_pose=st.base_pose,
+                                        base_twist=st.base_twist, base_acc=base_acc)
+            return self.ctrl.tick(st.theta, st.dtheta, cref, base_pose=st.base_pose)
+        if self._in_s:
+            f = table.fields
+            names = self.ctrl.extremity_names
+            for i in self._in_s:
+                f["ext_pose"][k, i], f["ext_vel"][k, i], f["ext_acc"][k, i] = extremity_rows_in_base(
+                    ref.extremities[names[i]], st.base_pose, st.base_twist, base_acc, self.model.planar)
+        return self.ctrl.tick_packed(st.theta, st.dtheta, table.raw[k], base_pose=st.base_pose)
 
     def __call__(self, t, s):
         k = min(int(round(t / self.dt)), len(self.refs) - 1)
@@ -287,29 +319,30 @@ class _ControllerPolicy:
         if self.prev_twist is not None and self.base_acc_ff:
             base_acc = (st.base_twist - self.prev_twist) / self.dt
         self.prev_twist = st.base_twist.copy()
-        cref = controller_reference(ref, self.model, st.theta, st.dtheta, base_pose=st.base_pose,
-                                    base_twist=st.base_twist, base_acc=base_acc)
-        res = self.ctrl.tick(st.theta, st.dtheta, cref, base_pose=st.base_pose)
+        res = self._tick(k, ref, st, base_acc)
         theta_ref, dtheta_ref = res.theta_ref, res.dtheta_ref
         if not res.ok:  # the controller kept its last references: hold them (no rate)
             dtheta_ref = np.zeros_like(dtheta_ref)
             if self.first_error is None:
                 self.first_error = (t, res.status.name)
-        row = _ref_row(ref, ref.Q_RF, self.world.planar)
+        row = dict(self._ref_rows[k])
         _cmd_row(row, res.wrench, self.world.planar)
         row["status"] = res.status.name
         row["flags"] = int(res.flags)
-        for k, name in enumerate(self.ctrl.extremity_names):  # the controller's own pose errors (in B)
-            row[f"ctrl_err_{name}"] = float(np.linalg.norm(res.ext_err[k][:2 if self.world.planar else 3]))
-        row["ctrl_base_err"] = float(np.linalg.norm(res.base_err[:2 if self.world.planar else 3]))
+        rows, err = self._err_rows, res.ext_err
+        for j, col in enumerate(self._err_cols):  # the controller's own pose errors (in B)
+            e = err[j][rows]
+            row[col] = math.sqrt(e.dot(e))  # np.linalg.norm
+        e = res.base_err[rows]
+        row["ctrl_base_err"] = math.sqrt(e.dot(e))
         row["phase"] = ref.phase
-        _extremity_rows(row, ref, s, self.spec, self.world.planar)
+        self._ext_cols(row, ref, s)
         # reference continuity (a jump at the double -> single switch would show here)
         if self.prev_theta_ref is not None:
             step = (theta_ref - self.prev_theta_ref) / self.dt
-            row["dtheta_ref_max"] = float(np.max(np.abs(step)))
+            row["dtheta_ref_max"] = float(np.abs(step).max())
             if self.prev_dref is not None:
-                row["ddtheta_ref_max"] = float(np.max(np.abs(step - self.prev_dref)) / self.dt)
+                row["ddtheta_ref_max"] = float(np.abs(step - self.prev_dref).max() / self.dt)
             self.prev_dref = step
         self.prev_theta_ref = np.asarray(theta_ref, float).copy()
         self.joints["t"].append(t)
@@ -326,7 +359,7 @@ class _ControllerPolicy:
 
 
 def _cmd_row(row, W, planar):
-    W = np.asarray(W, float)
+    W = np.asarray(W, float).tolist()
     if planar:
         row.update(fx_cmd=W[0], fz_cmd=W[1], ty_cmd=W[2])
     else:
@@ -372,6 +405,53 @@ def _extremity_rows(row, ref, s, spec, planar):
             row[f"{spec.swing}_{a}_ref"] = e.pos[idx[a]]
             row[f"{spec.swing}_{a}"] = T[idx[a], 3]
         row[f"{spec.swing}_err"] = float(np.linalg.norm(T[:3, 3] - e.pos))
+
+
+class _ExtremityColumns:
+    """_extremity_rows with its column names made once: ``self(row, ref, s)`` adds the same columns, in the same
+    order, with the same values."""
+
+    def __init__(self, spec, planar):
+        axes = ("x", "z") if planar else ("x", "y", "z")
+        idx = {"x": 0, "y": 1, "z": 2}
+        self.hands = []
+        for k, h in enumerate(spec.hands):
+            pref = "hand" if len(spec.hands) == 1 else h
+            cols = [(f"{pref}_{a}_ref", f"{pref}_{a}", idx[a]) for a in axes]
+            alias = ([(f"hand_{a}_ref", f"hand_{a}", f"{pref}_{a}_ref", f"{pref}_{a}") for a in axes]
+                     if k == 0 and pref != "hand" else [])
+            self.hands.append((h, cols, f"{pref}_vz_ref", f"{pref}_vz", alias))
+        self.swing = spec.swing
+        if spec.swing:
+            self.swing_cols = [(f"{spec.swing}_{a}_ref", f"{spec.swing}_{a}", idx[a]) for a in ("x", "y", "z")]
+            self.swing_err = f"{spec.swing}_err"
+
+    def __call__(self, row, ref, s):
+        exts, fB = ref.extremities, s.frames_B
+        for h, cols, vz_ref, vz, alias in self.hands:
+            e = exts.get(h)
+            if e is None or h not in fB:
+                continue
+            T = fB[h]
+            p = e.pos
+            for c_ref, c, i in cols:
+                row[c_ref] = p[i]
+                row[c] = T[i, 3]
+            row[vz_ref] = e.vel[2]
+            row[vz] = s.vel_B[h][2]
+            for a_ref, a, c_ref, c in alias:  # the generic hand_* columns follow the first hand
+                row[a_ref] = row[c_ref]
+                row[a] = row[c]
+        sw = self.swing
+        if sw and sw in exts and sw in s.frames_S:
+            e = exts[sw]
+            T = s.frames_S[sw] if e.frame == "S" else fB[sw]
+            p = e.pos
+            for c_ref, c, i in self.swing_cols:
+                row[c_ref] = p[i]
+                row[c] = T[i, 3]
+            d = T[:3, 3] - p
+            row[self.swing_err] = math.sqrt(d.dot(d))  # np.linalg.norm
 
 
 def _soles(sc) -> tuple:

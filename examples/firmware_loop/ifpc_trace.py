@@ -299,7 +299,13 @@ class _Recording:
     def __init__(self, ctrl, run: _Run, index: int):
         self._ctrl, self._run, self._index = ctrl, run, index
 
+    # Controller.tick_packed takes a packed reference row, not the Reference the trace records: hidden, so that
+    # the scenario's policy ticks through tick() (the same C inputs, tested in tests/sim/test_sample_exact.py)
+    _HIDDEN = frozenset({"tick_packed", "reference_table"})
+
     def __getattr__(self, name):
+        if name in self._HIDDEN:
+            raise AttributeError(name)
         return getattr(self._ctrl, name)
 
     def reset(self, theta0, dtheta0=None):
