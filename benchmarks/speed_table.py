@@ -44,6 +44,7 @@ BEGIN, END = "<!-- speed-table:begin -->", "<!-- speed-table:end -->"
 @dataclass
 class Row:
     robot: str
+    key: str      # what the row measures: one of the keys of TARGETS' rows, or another short name
     figure: str
     pin_us: float | None
     ifpc_us: float
@@ -60,16 +61,21 @@ class Result:
     rounds: int = 1
 
 
+# tick_benchmark's modes and the line each prints its median on
+_TICK_MODES = {"full": r"ifpc_tick \(full\)", "law": r"control law alone"}
+
+
 def tick(folder: Path, reps: int, rounds: int, defines: tuple[str, ...] = (),
-         runtime: Path = tick_benchmark.RUNTIME_C) -> tuple[Path, float, int]:
-    """(tick_benchmark executable, median ifpc_tick in us (lowest of `rounds` runs), warm-up ticks);
-    every tick full ("full" mode). defines: extra -D flags of the build (("IFPC_TORQUE=0",): angle mode);
+         runtime: Path = tick_benchmark.RUNTIME_C, mode: str = "full") -> tuple[Path, float, int]:
+    """(tick_benchmark executable, median in us (lowest of `rounds` runs), warm-up ticks) of every tick
+    full (mode "full": ifpc_tick) or of the control law alone (mode "law": the tick with its model terms
+    evaluated beforehand). defines: extra -D flags of the build (("IFPC_TORQUE=0",): angle mode);
     runtime: the folder of the runtime's sources (default runtime/c)."""
     exe = tick_benchmark.build(folder, "gcc", "-O2", runtime, extra=tuple(f"-D{d}" for d in defines))
     best = math.inf
     for _ in range(rounds):
-        out = subprocess.run([str(exe), str(reps), "full"], capture_output=True, text=True)
-        m = re.search(r"ifpc_tick \(full\)\s+median\s+(\S+) us", out.stdout)
+        out = subprocess.run([str(exe), str(reps), mode], capture_output=True, text=True)
+        m = re.search(_TICK_MODES[mode] + r"\s+median\s+(\S+) us", out.stdout)
         warm = re.search(r"\(\+(\d+) warm-up\)", out.stdout)
         if out.returncode != 0 or m is None or warm is None:
             raise RuntimeError(f"{exe} exited {out.returncode}:\n{out.stdout}{out.stderr}")
@@ -92,6 +98,7 @@ def measure(robot: str, reps: int, calls: int, rounds: int, tmp: Path, result: R
     t = pinbench.time_kernels(exe, inputs, reps, rounds=rounds)
     tick_exe, tick_us, warm = tick(folder, reps, rounds, runtime=runtime)
     angle_exe, angle_us, angle_warm = tick(folder, reps, rounds, ("IFPC_TORQUE=0",), runtime)
+    _, law_us, _ = tick(folder, reps, rounds, ("IFPC_TORQUE=0",), runtime, mode="law")
     ir = {}
     if calls:
         args = [exe, *inputs.args(), "count"]
@@ -101,18 +108,21 @@ def measure(robot: str, reps: int, calls: int, rounds: int, tmp: Path, result: R
         ir["ifpc_angle"] = pinbench.callgrind([*args, "ifpc_angle", calls], "bench_ifpc_angle", calls)
         ir["tick"] = pinbench.callgrind([tick_exe, calls, "full"], f"{robot}_ifpc_tick", calls + warm)  # prefixed runtime symbols
         ir["tick_angle"] = pinbench.callgrind([angle_exe, calls, "full"], f"{robot}_ifpc_tick", calls + angle_warm)
+        ir["law"] = pinbench.callgrind([angle_exe, calls, "law"], f"{robot}_ifpc_tick", calls + angle_warm)
     name = robot
     result.rows += [
-        Row(name, f"model terms, all (`{name}_terms`)", t["pinocchio_terms"], t["ifpc_terms"],
+        Row(name, "terms", f"model terms, all (`{name}_terms`)", t["pinocchio_terms"], t["ifpc_terms"],
             ir.get("full"), ir.get("ifpc")),
-        Row(name, f"model terms for angle mode (Pinocchio without D11, vC1, g1; `{name}_terms_angle`)",
+        Row(name, "terms_angle", f"model terms for angle mode (Pinocchio without D11, vC1, g1; `{name}_terms_angle`)",
             t["pinocchio_angle"], t["ifpc_angle"], ir.get("angle"), ir.get("ifpc_angle")),
-        Row(name, "full controller tick `ifpc_tick` (terms + control law)", None, tick_us, None, ir.get("tick")),
-        Row(name, "tick with Pinocchio's terms (estimate: tick - terms + Pinocchio terms)",
+        Row(name, "tick", "full controller tick `ifpc_tick` (terms + control law)", None, tick_us, None, ir.get("tick")),
+        Row(name, "tick_pinocchio", "tick with Pinocchio's terms (estimate: tick - terms + Pinocchio terms)",
             tick_us - t["ifpc_terms"] + t["pinocchio_terms"], tick_us,
             None if not ir else ir["tick"] - ir["ifpc"] + ir["full"], ir.get("tick")),
-        Row(name, "angle-mode tick `ifpc_tick` (-DIFPC_TORQUE=0) vs Pinocchio's angle-mode terms alone",
+        Row(name, "tick_angle", "angle-mode tick `ifpc_tick` (-DIFPC_TORQUE=0) vs Pinocchio's angle-mode terms alone",
             t["pinocchio_angle"], angle_us, ir.get("angle"), ir.get("tick_angle")),
+        Row(name, "law", "control law alone (the angle-mode tick, its terms evaluated beforehand)", None, law_us,
+            None, ir.get("law")),
     ]
 
 
@@ -122,6 +132,33 @@ def _us(x: float | None) -> str:
 
 def _ir(x: float | None) -> str:
     return "-" if x is None else f"{x / 1000:.1f}k"
+
+
+# Issue 12's targets on Talos (gcc -O2, generic x86-64, the same run as Pinocchio):
+# (row key, what, met(ifpc us, ratio Pinocchio / ifpc), the target in words)
+TARGETS = (
+    ("terms", "`<prefix>_terms` vs Pinocchio computing the same terms", lambda us, ratio: ratio >= 12.0,
+     "at least 12x"),
+    ("tick_angle", "`ifpc_tick` (angle mode) median", lambda us, ratio: us <= 5.0, "at most 5 us"),
+    ("tick_angle", "`ifpc_tick` (angle mode) vs Pinocchio's angle-mode terms alone", lambda us, ratio: ratio >= 4.0,
+     "at least 4x"),
+    ("law", "the control law alone", lambda us, ratio: us <= 1.5, "at most 1.5 us"),
+)
+TARGET_ROBOT = "talos_rf"
+
+
+def targets(result: Result) -> list[str]:
+    """One Markdown bullet per target of TARGETS for TARGET_ROBOT's rows (none if it was not measured)."""
+    rows = {r.key: r for r in result.rows if r.robot == TARGET_ROBOT}
+    out = []
+    for key, what, met, words in TARGETS:
+        if key not in rows:
+            continue
+        r = rows[key]
+        ratio = r.pin_us / r.ifpc_us if r.pin_us else None
+        got = f"{r.ifpc_us:.2f} us" + (f", {ratio:.1f}x" if ratio else "")
+        out.append(f"* {what}: {words}: **{'met' if met(r.ifpc_us, ratio) else 'not met'}** ({got})")
+    return out
 
 
 def markdown(result: Result) -> str:
@@ -142,6 +179,9 @@ def markdown(result: Result) -> str:
         ir = (f"{_ir(r.pin_ir)} / {_ir(r.ifpc_ir)}"
               + (f" ({r.pin_ir / r.ifpc_ir:.1f}x)" if r.pin_ir and r.ifpc_ir else ""))
         lines.append(f"| {r.robot} | {r.figure} | {_us(r.pin_us)} | {_us(r.ifpc_us)} | {ratio} | {ir} |")
+    goals = targets(result)
+    if goals:
+        lines += ["", f"Targets (issue 12, {TARGET_ROBOT}):", "", *goals]
     lines.append("")
     lines.append("Cross-check before timing (64 random states, every field of `<prefix>_terms_t`, "
                  "max |Pinocchio - ifpc| / max |ifpc| per field, bound 1e-9): "
