@@ -816,12 +816,23 @@ def soft_double(fn: str) -> bool:
     return bool(_SOFT_DOUBLE.fullmatch(fn))
 
 
+def is_terms(fn: str, name: str) -> bool:
+    """1 for the generated model terms of folder `name`: <name>_terms, <name>_terms_angle and their parts
+    (<name>_terms_part<k>, ...: derive/emit.py cuts a long function into parts)."""
+    return re.fullmatch(rf"{re.escape(name)}_terms(_angle)?(_part\d+)?", fn) is not None
+
+
+def terms_cycles(t: TickRun, name: str) -> int:
+    """Cycles of the tick spent in the generated model terms (is_terms)."""
+    return sum(v["cycles"] for fn, v in t.functions.items() if is_terms(fn, name))
+
+
 def helper_share(t: TickRun, name: str) -> dict:
     """Instructions and cycles of the tick in the generated terms, libm, software-double and other helpers."""
     groups = {"terms": 0, "libm": 0, "soft-double": 0, "other helpers": 0, "runtime": 0}
     cyc = dict.fromkeys(groups, 0)
     for fn, v in t.functions.items():
-        if fn == f"{name}_terms":
+        if is_terms(fn, name):
             g = "terms"
         elif soft_double(fn):
             g = "soft-double"
@@ -862,7 +873,7 @@ def markdown(results: list[Result]) -> str:
             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         for t in r.ticks:
-            terms = t.functions.get(f"{r.name}_terms", {"cycles": 0})["cycles"]
+            terms = terms_cycles(t, r.name)
             rows.append(f"| {r.robot} | {r.real} | {t.label} | {t.instructions:,} | {t.cycles:,} "
                         f"({t.cycles_low:,} - {t.cycles_high:,}) | {terms:,} ({100 * terms / t.cycles:.0f} %) "
                         f"| {t.us(168):,.0f} | {t.us(480):,.0f} | "

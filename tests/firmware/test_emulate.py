@@ -91,6 +91,8 @@ def test_float_tick_runs_single_precision_and_fits_the_period(robot, runs):
         assert t.instructions > 0 and "other" not in t.instr_by_class, t.instr_by_class
         assert not [f for f in t.functions if E.soft_double(f) or f in ("sin", "cos", "sqrt", "atan2")], sorted(t.functions)
         assert f"{r.name}_terms" in t.functions and f"{r.name}_ifpc_tick" in t.functions   # the runtime's names carry the prefix
+        # the terms' share counts every part of the generated function (derive/emit.py splits long ones)
+        assert E.terms_cycles(t, r.name) >= t.functions[f"{r.name}_terms"]["cycles"] > 0
         assert t.cycles_low <= t.cycles <= t.cycles_high
         assert 0 < t.stack < E.STACK_SIZE
         # the float tick, every solve damped included, takes under half of a 5 ms period at 168 MHz
@@ -115,6 +117,13 @@ def _insns(*lines):
         out[a] = E.classify(a, size, mnem, ops)
         a += size
     return E.annotate(out)
+
+
+def test_terms_functions_are_recognised():
+    assert E.is_terms("talos_rf_terms", "talos_rf") and E.is_terms("talos_rf_terms_part17", "talos_rf")
+    assert E.is_terms("talos_rf_terms_angle", "talos_rf") and E.is_terms("talos_rf_terms_angle_part3", "talos_rf")
+    assert not E.is_terms("talos_rf_second_terms_part1", "talos_rf")   # the other foot's folder
+    assert not E.is_terms("talos_rf_ifpc_tick", "talos_rf") and not E.is_terms("talos_rf_terms_t", "talos_rf")
 
 
 def test_mnemonics_are_classified():
