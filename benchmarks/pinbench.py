@@ -176,8 +176,9 @@ def export(folder, dest, *, states: int = 64, seed: int = 0) -> Inputs:
     return inputs
 
 
-def _run(cmd: list[str]) -> str:
-    res = subprocess.run(list(map(str, cmd)), capture_output=True, text=True)
+def _run(cmd: list[str], env: dict[str, str] | None = None) -> str:
+    res = subprocess.run(list(map(str, cmd)), capture_output=True, text=True,
+                         env=None if env is None else {**os.environ, **env})
     if res.returncode != 0:
         raise RuntimeError(f"{' '.join(map(str, cmd))} exited {res.returncode}:\n{res.stdout}{res.stderr}")
     return res.stdout
@@ -208,12 +209,14 @@ def time_kernels(exe: Path, inputs: Inputs, reps: int, block: int = 100, rounds:
 
 def callgrind(cmd: list, function: str, calls: int) -> float:
     """Instructions per call of `function` (its inclusive count under callgrind, over `calls` calls)."""
+    import tick_benchmark  # benchmarks/, beside this file: the environment of every callgrind run
+
     if shutil.which("valgrind") is None:
         raise BuildError("valgrind not found (apt-get install valgrind)")
     out_file = Path(_run(["mktemp", "--suffix=.callgrind"]).strip())
     try:
         _run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out_file}", f"--toggle-collect={function}",
-              *cmd])
+              *cmd], env=tick_benchmark.CALLGRIND_ENV)
         text = out_file.read_text()
     finally:
         out_file.unlink(missing_ok=True)

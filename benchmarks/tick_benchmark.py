@@ -22,6 +22,7 @@ Not a test: the numbers depend on the machine.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import shlex
 import shutil
@@ -37,6 +38,13 @@ sys.path.insert(0, str(ROOT))
 from ifpc import bundled  # noqa: E402
 from ifpc.manifest import Manifest  # noqa: E402
 from ifpc.runtime.build import cached, content_key, run  # noqa: E402
+
+# glibc's memset clears a large block (the 15.7 kB terms struct of Talos) with `rep stosb`, which valgrind
+# counts as one instruction per byte: 15.7k of the 41k it reported per talos_rf_terms call. With this
+# tunable memset uses its vector-store loop for every size (one instruction per 32 bytes), so that the
+# counts are the instructions the code executes, for Pinocchio and ifpc alike. Timings do not use it.
+CALLGRIND_ENV = {"GLIBC_TUNABLES": "glibc.cpu.x86_rep_stosb_threshold=0x7fffffffffffffff"}
+
 
 RUNTIME_C = ROOT / "runtime" / "c"
 BENCH_C = ROOT / "benchmarks" / "tick_benchmark.c"
@@ -102,7 +110,8 @@ def callgrind(exe: Path, ticks: int, plain: bool, name: str, terms: str | None =
             out = Path(tmp) / f"cg.{mode}"
             subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
                             str(exe), str(ticks)] + (["plain"] if plain else []) + [mode],
-                           capture_output=True, text=True, check=True)
+                           capture_output=True, text=True, check=True,
+                           env={**os.environ, **CALLGRIND_ENV})
             ann = subprocess.run(["callgrind_annotate", "--inclusive=yes", str(out)], capture_output=True,
                                  text=True, check=True).stdout
             per = {}
