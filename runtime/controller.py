@@ -325,6 +325,36 @@ class TickResult:
         return self.status >= 0
 
 
+_new_tick_result = object.__new__
+#: TickResult arrays Controller ticks make at once (what the simulation reads every tick); the others on first read
+_EAGER_OUT = frozenset(("theta_ref", "dtheta_ref", "wrench", "ext_err", "base_err"))
+
+
+class _LazyTickResult(TickResult):
+    """A TickResult (the same fields and values) whose arrays outside _EAGER_OUT are views of the tick's copy of the
+    output struct made on first read (``_lazy_fields``: that copy and (start, stop, shape) by field name)."""
+
+    def __getattr__(self, name):
+        lazy = self.__dict__.get("_lazy_fields")
+        if lazy is not None:
+            spec = lazy[1].get(name)
+            if spec is not None:
+                i, j, shape = spec
+                v = lazy[0][i:j] if shape is None else lazy[0][i:j].reshape(shape)
+                self.__dict__[name] = v
+                return v
+        raise AttributeError(f"'TickResult' object has no attribute {name!r}")
+
+    def __repr__(self) -> str:  # TickResult's
+        return "TickResult" + super().__repr__()[len(type(self).__qualname__):]
+
+    def __reduce__(self):  # copied and pickled as a plain TickResult
+        return _plain_tick_result, ({f.name: getattr(self, f.name) for f in fields(TickResult)},)
+
+
+def _plain_tick_result(values: dict) -> TickResult:
+    return TickResult(**values)
+
 #: Handover fields of 6-row quantities (nt used rows); every other array holds joints (nj used).
 HANDOVER_ROWS = ("h_prev", "int_h", "iii_err")
 
@@ -411,6 +441,7 @@ class Controller:
         self._in_pose = np.zeros(16, dtype=self._dtype)
         self._in_pose44 = self._in_pose.reshape(4, 4)
         self._out_fields = self._reader(self._out_c)
+        self._out_split = None   # _tick_result: (the arrays made at once, the others by name)
         self._state_address = ctypes.addressof(self._state)
         self._in_addr = (self._in_theta.ctypes.data, self._in_dtheta.ctypes.data, self._in_pose.ctypes.data)
         self._nj_shape = (self.nj,)
@@ -502,9 +533,10 @@ class Controller:
         return vals
 
     def _reader(self, s: _CStruct) -> tuple:
-        """(ints, reals, arrays) of a struct for _read_raw: the int scalars (name, INT_FIELDS type), the real
-        scalars (name, index) and the arrays (name, start, stop, shape: extremity rows cut to ne, poses 4 x 4),
-        indices in units of the real type (every real field is aligned to it)."""
+        """(ints, reals, arrays, real indices) of a struct for _read_raw: the int scalars (name, INT_FIELDS type),
+        the real scalars (name, index) and the arrays (name, start, stop, shape: extremity rows cut to ne, poses
+        4 x 4), indices in units of the real type (every real field is aligned to it), and the reals' indices as
+        an array."""
         isz = np.dtype(self._dtype).itemsize
         ints, reals, arrays = [], [], []
         for f in s.layout:
@@ -523,11 +555,11 @@ class Controller:
             arrays.append((f.name, i, i + int(np.prod(shape)), shape if len(shape) > 1 else None))
         if s.raw.size % isz:
             raise RuntimeError("struct size not a multiple of the real type")
-        return ints, reals, arrays
+        return ints, reals, arrays, np.array([i for _, i in reals], dtype=np.intp)
 
     def _read_raw(self, s: _CStruct, fields_: tuple) -> dict:
         """What _read gives (the same values), from one copy of the struct's bytes."""
-        ints, reals, arrays = fields_
+        ints, reals, arrays, real_index = fields_
         c = s.c
         vals = {}
         for name, typ in ints:
@@ -543,8 +575,9 @@ class Controller:
         real = s.raw.copy().view(self._dtype)
         if real.dtype != np.float64:
             real = real.astype(np.float64)
-        for name, i in reals:
-            vals[name] = float(real[i])
+        if reals:  # the real scalars in one gather: float(real[i]) each
+            for (name, _), x in zip(reals, real[real_index].tolist()):
+                vals[name] = x
         for name, i, j, shape in arrays:
             vals[name] = real[i:j] if shape is None else real[i:j].reshape(shape)
         return vals
@@ -738,7 +771,7 @@ class Controller:
         self._in_theta[...] = theta
         self._in_dtheta[...] = dtheta
         if base_pose is not None:
-            if np.shape(base_pose) == (4, 4):
+            if getattr(base_pose, "shape", None) == (4, 4) or np.shape(base_pose) == (4, 4):
                 self._in_pose44[...] = base_pose
             else:
                 self._in_pose[...] = np.reshape(base_pose, 16)
@@ -747,7 +780,42 @@ class Controller:
         theta, dtheta, pose = self._in_addr
         self._tick_fn(self._state_address, self._gains_c.address, theta, dtheta, pose if with_pose else None,
                       self._ref_c.address, self._out_c.address)
-        return TickResult(**self._read_raw(self._out_c, self._out_fields))
+        return self._tick_result()
+
+    def _tick_result(self) -> "TickResult":
+        """The TickResult of the output struct: _read_raw's values (one copy of the struct's bytes), set without
+        TickResult's keyword call; the arrays a tick's caller reads first (_EAGER_OUT) made now, the others
+        (views of the same copy) when first read."""
+        ints, reals, arrays, real_index = self._out_fields
+        split = self._out_split
+        if split is None:
+            eager = tuple(a for a in arrays if a[0] in _EAGER_OUT)
+            split = self._out_split = (eager, {name: (i, j, shape) for name, i, j, shape in arrays
+                                               if name not in _EAGER_OUT})
+        s = self._out_c
+        c = s.c
+        res = _new_tick_result(_LazyTickResult)
+        vals = res.__dict__
+        for name, typ in ints:
+            v = getattr(c, name)
+            memo = _INT_VALUES.get(typ)
+            if memo is None:  # a plain int type
+                vals[name] = typ(v)
+                continue
+            x = memo.get(v)
+            if x is None:
+                x = memo[v] = typ(v)
+            vals[name] = x
+        real = s.raw.copy().view(self._dtype)
+        if real.dtype != np.float64:
+            real = real.astype(np.float64)
+        if reals:
+            for (name, _), x in zip(reals, real[real_index].tolist()):
+                vals[name] = x
+        for name, i, j, shape in split[0]:
+            vals[name] = real[i:j] if shape is None else real[i:j].reshape(shape)
+        vals["_lazy_fields"] = (real, split[1])
+        return res
 
 
 class ReferenceTable:

@@ -38,8 +38,12 @@ interpolation at the ends of the period's physics steps at once (numpy, one row 
 writes those servo controls into the MuJoCo actuator history buffers of the theta servos
 (:func:`ifpc.sim.world.build_world` gives them ``nsample`` slots, zero-order hold), stamped so that
 with the actuators' ``delay`` set to one control period step j reads row j; one
-``mj_step(model, data, nstep=substeps)`` then runs the period (with pushes: the steps one by one,
-each after its push force is set).  The delay is set only while the harness steps, so
+``mj_step(model, data, nstep=substeps - 1)`` with the sensors off (``mjDSBL_SENSOR``: nothing reads them
+before the period's end, and they feed nothing) and one ``mj_step(model, data)`` with them on then run the
+period (with pushes: the steps one by one, each after its push force is set), the same trajectory and
+sensor readings to the bit as every step computing the sensors.  The accel interpolation of a period is
+evaluated with its per-joint vectors stacked (:meth:`Harness._plan_accel`: the same operations on every
+element as :meth:`Harness.servo_targets`, fewer numpy calls).  The delay is set only while the harness steps, so
 ``mjData.ctrl`` drives the servos at any other time (``World.place``, ``mj_forward``); it holds the
 last step's control after each period.  A world whose servos have no (or too short a) history
 buffer, or ``Harness(ctrl_history=False)``, writes ``mjData.ctrl`` from Python before each step
@@ -200,6 +204,24 @@ def _fmt(v) -> str:
     return f"{float(v):.9g}"
 
 
+_new_object = object.__new__
+#: Harness._plan_accel: up to this many joints, the per-joint vectors in Python floats (else numpy calls)
+_FLOAT_JOINTS = 12
+
+
+def _finite(x: np.ndarray) -> bool:
+    """np.isfinite(x).all() for a 1-D float array, by one product: x . 0 is 0 unless some x is NaN or infinite."""
+    z = _ZEROS.get(x.shape[0])
+    if z is None:
+        z = _ZEROS[x.shape[0]] = np.zeros(x.shape[0])
+    return x.dot(z) == 0.0
+
+
+_ZEROS: dict = {}
+_EYE4 = np.eye(4)
+_EYE4.flags.writeable = False
+
+
 def _frame_id(model, name):
     bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
     if bid >= 0:
@@ -244,6 +266,11 @@ class Harness:
         self._kv_kp = None          # (kv, kp, kv / kp) of the world's servos
         self._end = None            # (position, velocity) servo targets at the end of the current period
         self._ctrl = None           # (substeps, nj) servo controls of the current period's physics steps
+        self._end_rows = None       # (_end, its rows of _plan_accel's array: (2, 1, nj)) when _plan_accel set _end
+        self._accel_sd = None       # _plan_accel: (smoothstep, its derivative) at the period's step times, (2, k, 1)
+        self._adv_views = None      # advance: (model, data, the servos' actuator_delay and ctrl views)
+        self._sensor_skip = None    # (model, whether its sensors may skip a period's first steps, model.opt)
+        self._frame_T0 = None       # sample: (frames, 4, 4) zeros with T[:, 3, 3] = 1, copied for the frames' poses
         self._history = None if self.torque or not ctrl_history else _CtrlHistory.of(world, self.substeps)
         act = [int(a) for a in np.asarray(world.theta_act).ravel()]
         self._act_slice = (slice(act[0], act[0] + len(act)) if act and act == list(range(act[0], act[0] + len(act)))
@@ -263,6 +290,7 @@ class Harness:
         self._seg_start = (self._theta_ref.copy(), self._dtheta_ref.copy())
         self._tau = np.zeros_like(self._theta_ref)
         self._end = self.servo_targets(self.control_dt)
+        self._end_rows = None
         self._ctrl = None
         d = self.world.data
         self.rf0 = d.site_xpos[self.world.support.site].copy()
@@ -278,32 +306,34 @@ class Harness:
         plan = self._site_plan
         # every site the sample reads, in one gather: the support site, the feet's sole sites, their F/T sites,
         # the frames' sites (fresh arrays: the sample's poses are views of them)
-        X = d.site_xpos[plan["sites"]]
-        M = d.site_xmat[plan["sites"]].reshape(-1, 3, 3)
+        a = measure.views(w)
+        X = a.site_xpos[plan["sites"]]
+        M = a.site_xmat[plan["sites"]].reshape(-1, 3, 3)
         rf = X[0]
-        foot_w = measure.contact_wrenches(w, rf)
-        wrench = sum(foot_w.values(), np.zeros(6))
+        foot_w, wrench_l = measure._contact_wrenches(w, rf)   # and their sum, sum(foot_w.values(), zeros(6))
         ft = plan["ft"]
-        wrench_ft = measure._ft_sum(w, plan["ft_index"], M[ft], X[ft].tolist(), rf.tolist()) if w.feet else np.zeros(6)
+        wrench_ft_l = measure._ft_acc(w, plan["ft_index"], M[ft], X[ft].tolist(), rf.tolist()) if w.feet else [0.0] * 6
         R_s = M[0]
-        feet = {f.name: (M[j], X[j]) for f, j in zip(w.feet, plan["feet"])}
+        feet = {name: (M[j], X[j]) for name, j in plan["feet_named"]}
         TB = st.base_pose
         RB = TB[:3, :3]
         RBT = RB.T
-        TBinv = np.zeros((4, 4))
+        TBinv = _EYE4.copy()
         TBinv[:3, :3] = RBT
         TBinv[:3, 3] = -RBT @ TB[:3, 3]
-        TBinv[3, 3] = 1.0
         frames_B, frames_S, vel_B = {}, {}, {}
         if self.frames:
             names, kinds, ids, bodies, sites = self._frame_index
             k = len(names)
-            T = np.zeros((k, 4, 4))
-            T[:, 3, 3] = 1.0
+            T0 = self._frame_T0
+            if T0 is None or T0.shape[0] != k:
+                T0 = self._frame_T0 = np.zeros((k, 4, 4))
+                T0[:, 3, 3] = 1.0
+            T = T0.copy()  # rows 0-2 all overwritten below
             rows, objs = bodies
             if rows is not None:  # rows of T (or all of them: slice(None)), the bodies' ids (or a slice of them)
-                T[rows, :3, :3] = d.xmat[objs].reshape(-1, 3, 3)
-                T[rows, :3, 3] = d.xpos[objs]
+                T[rows, :3, :3] = a.xmat[objs].reshape(-1, 3, 3)
+                T[rows, :3, 3] = a.xpos[objs]
             rows = sites[0]
             if rows is not None:  # the sites' rows of X and M
                 T[rows, :3, :3] = M[plan["frames"]]
@@ -318,21 +348,25 @@ class Harness:
             for (rx, ry, rz, vx, vy, vz), (px, py, pz) in zip(buf.tolist(), T[:, :3, 3].tolist()):
                 ax, ay, az = px - ox, py - oy, pz - oz
                 # v - v_B - w_B x (p - o_B), and the angular velocity relative to B
-                rel.append((vx - bvx - (bwy * az - bwz * ay), vy - bvy - (bwz * ax - bwx * az),
-                            vz - bvz - (bwx * ay - bwy * ax)))
-                rel.append((rx - bwx, ry - bwy, rz - bwz))
-            vel = np.matmul(RBT, np.array(rel)[:, :, None]).reshape(k, 6)
+                rel.append(([vx - bvx - (bwy * az - bwz * ay)], [vy - bvy - (bwz * ax - bwx * az)],
+                            [vz - bvz - (bwx * ay - bwy * ax)]))
+                rel.append(([rx - bwx], [ry - bwy], [rz - bwz]))
+            vel = np.matmul(RBT, np.array(rel)).reshape(k, 6)   # (2k, 3, 1) columns
             for j, name in enumerate(names):
                 frames_S[name], frames_B[name], vel_B[name] = T[j], TinB[j], vel[j]
-        tilt = measure.tilt_deg(R_s)
-        base_tilt = measure.tilt_deg(RB)
+        tilt, base_tilt = measure._tilts(float(R_s[2, 2]), float(TB[2, 2]))   # measure.tilt_deg of each
         fell = bool(st.com[2] < self.fall_height * self.com0[2] or base_tilt > self.fall_tilt_deg)
-        return Sample(
-            t=float(d.time), state=st, wrench=wrench, wrench_ft=wrench_ft, foot_wrenches=foot_w,
-            zmp=measure.zmp(wrench), zmp_ft=measure.zmp(wrench_ft), rf=rf, support_R=R_s, tilt_deg=tilt,
-            slip=float(np.linalg.norm((rf - self.rf0)[:2])), feet=feet, frames_B=frames_B, frames_S=frames_S,
+        e = (rf - self.rf0)[:2]
+        # Sample(t=..., ...) with every field set as __init__ sets them, without the keyword call
+        out = _new_object(Sample)
+        out.__dict__.update(
+            t=float(d.time), state=st, wrench=np.array(wrench_l), wrench_ft=np.array(wrench_ft_l),
+            foot_wrenches=foot_w, zmp=measure._zmp_of(wrench_l), zmp_ft=measure._zmp_of(wrench_ft_l), rf=rf,
+            support_R=R_s, tilt_deg=tilt,
+            slip=math.sqrt(e.dot(e)), feet=feet, frames_B=frames_B, frames_S=frames_S,  # np.linalg.norm
             vel_B=vel_B, ncon=int(d.ncon), fell=fell,
             theta_servo=None if self._end is None else self._end[0].copy())
+        return out
 
     @property
     def _site_plan(self) -> dict:
@@ -345,7 +379,8 @@ class Harness:
             sites = [w.support.site] + [f.site for f in w.feet] + [f.ft_site for f in w.feet] + frame_sites
             plan = self.__dict__["_site_plan_cache"] = {
                 "frames_of": self.frames, "sites": np.array(sites, dtype=np.intp),
-                "feet": list(range(1, 1 + nf)), "ft": slice(1 + nf, 1 + 2 * nf),
+                "feet": list(range(1, 1 + nf)), "feet_named": [(f.name, 1 + k) for k, f in enumerate(w.feet)],
+                "ft": slice(1 + nf, 1 + 2 * nf),
                 "frames": slice(1 + 2 * nf, 1 + 2 * nf + len(frame_sites)),
                 "ft_index": measure._ft_index(w, w.feet) if nf else None}
         return plan
@@ -378,7 +413,7 @@ class Harness:
         theta_ref = np.asarray(theta_ref, dtype=float)
         if theta_ref.shape != (self.world.nj,):
             raise ValueError(f"theta_ref: expected shape ({self.world.nj},), got {theta_ref.shape}")
-        if not np.isfinite(theta_ref).all():
+        if not _finite(theta_ref):
             raise FloatingPointError("theta_ref is not finite")
         if self._seg is not None:  # where the servo target is now: the end of the last segment
             self._seg_start = self._end
@@ -391,20 +426,78 @@ class Harness:
         self._seg = True
         if self.torque:
             self._end = self.servo_targets(self.control_dt)
+            self._end_rows = None
         else:
             self._plan()
 
     def _plan(self) -> None:
         """Angle mode: the period's servo targets at once (at the end of each physics step, and at the period's
         end) and the servos' controls ``target + kv/kp * velocity target`` of its physics steps."""
-        pos, vel = self.servo_targets(self._taus)
-        n = self.substeps
-        self._end = (pos[n], vel[n])
         w = self.world
         ratio = self._kv_kp
         if ratio is None or ratio[0] is not w.kv or ratio[1] is not w.kp:
             ratio = self._kv_kp = (w.kv, w.kp, w.kv / w.kp)
+        n = self.substeps
+        if self.servo_interp == "accel":
+            self._plan_accel(ratio[2])
+            return
+        pos, vel = self.servo_targets(self._taus)
+        self._end = (pos[n], vel[n])
+        self._end_rows = None
         self._ctrl = pos[:n] + ratio[2] * vel[:n]
+
+    def _plan_accel(self, kv_kp) -> None:
+        """_plan of the accel interpolation: servo_targets(self._taus) with the same operations on every element
+        (the same numbers to the bit), with fewer numpy calls: the per-joint vectors (a, a / 2, the correction)
+        in Python floats (the same IEEE operations), the per-step rows stacked so that a few numpy calls cover
+        them all: (position, velocity) rows are one (2, steps + 1, nj) array ``Y``, its row ``steps`` the
+        period's end, which is also the constant-acceleration part at ``tau = h`` that the correction subtracts."""
+        n, h, taus = self.substeps, self.control_dt, self._taus
+        ps, vs = self._seg_start
+        p1, v1 = self._theta_ref, self._dtheta_ref
+        sd = self._accel_sd
+        if sd is None:
+            smooth, dsmooth = self._factors(taus)   # (k, 1) each
+            sd = self._accel_sd = np.stack((smooth, dsmooth))
+        small = p1.size <= _FLOAT_JOINTS
+        if small:  # a few joints: Python floats are cheaper than numpy calls
+            vs_l, v1_l = vs.tolist(), v1.tolist()
+            a_l = [(x - y) / h for x, y in zip(v1_l, vs_l)]              # a = (v1 - vs) / h
+            M = np.array(([vs_l], [a_l], [[0.5 * x for x in a_l]]))    # (3, 1, nj): vs, a, half_a = 0.5 * a
+        else:
+            M = np.empty((3, 1, p1.size))
+            M[0, 0] = vs
+            a = M[1, 0]
+            np.subtract(v1, vs, out=a)
+            np.divide(a, h, out=a)               # a = (v1 - vs) / h
+            np.multiply(0.5, a, out=M[2, 0])     # half_a = 0.5 * a
+        P = np.multiply(M, taus)                 # (vs tau, a tau, half_a tau)
+        P2 = P[2]
+        np.multiply(P2, taus, out=P2)            # half_a tau tau
+        rows = self._end_rows
+        if rows is not None and rows[0] is self._seg_start:  # the start is the last period's end: a view of its rows
+            start = rows[1]
+        else:
+            start = np.array((ps, vs))[:, None, :]
+        Y = np.add(start, P[:2])                 # (ps + vs tau, vs + a tau)
+        Y0 = Y[0]
+        np.add(Y0, P2, out=Y0)                   # ps + vs tau + half_a tau tau
+        # corr = end - (ps + vs h + half_a h h) with end = p1 - 0.5 h v1: the constant-acceleration part at
+        # tau = h is row n
+        if small:
+            c = 0.5 * h
+            corr = np.array([(p - c * v) - y for p, v, y in zip(p1.tolist(), v1_l, Y0[n].tolist())])
+        else:
+            corr = p1 - 0.5 * h * v1
+            np.subtract(corr, Y0[n], out=corr)
+        C = np.multiply(corr, sd)                # (corr smooth, corr dsmooth)
+        C1 = C[1]
+        np.divide(C1, h, out=C1)                 # corr dsmooth / h
+        np.add(Y, C, out=Y)
+        self._end = (Y0[n], Y[1, n])
+        self._end_rows = (self._end, Y[:, n:n + 1])
+        ctrl = np.multiply(kv_kp, Y[1, :n])
+        self._ctrl = np.add(Y0[:n], ctrl, out=ctrl)
 
     def set_torque(self, tau) -> None:
         """Set the motor torques for the coming control period (torque mode)."""
@@ -488,17 +581,25 @@ class Harness:
             return
         act = self._act_slice  # the servos' actuators (a slice when they are consecutive)
         hist.load(d, ctrl)
-        m.actuator_delay[act] = hist.delay
+        views = self._adv_views
+        if views is None or views[0] is not m or views[1] is not d:
+            # views of the servos' delays and controls (kept: a slice of a model or data array is a view)
+            views = self._adv_views = ((m, d, m.actuator_delay[act], d.ctrl[act]) if isinstance(act, slice)
+                                       else (m, d, None, None))
+        delay, dctrl = views[2], views[3]
+        if delay is None:
+            m.actuator_delay[act] = hist.delay
+        else:
+            delay[...] = hist.delay
         try:
-            if self.pushes is None:
-                mujoco.mj_step(m, d, nstep=self.substeps)
-            else:
-                for _ in range(self.substeps):
-                    self.pushes.apply(d)
-                    mujoco.mj_step(m, d)
+            self._step_period(m, d)
         finally:
-            m.actuator_delay[act] = 0.0
-            d.ctrl[act] = ctrl[-1]
+            if delay is None:
+                m.actuator_delay[act] = 0.0
+                d.ctrl[act] = ctrl[-1]
+            else:
+                delay[...] = 0.0
+                dctrl[...] = ctrl[-1]
 
     def _advance_torque(self) -> None:
         """One control period of torque mode: motor torques and PD target held (zero-order hold)."""
@@ -506,12 +607,43 @@ class Harness:
         pos, vel = self.servo_targets(0.0)
         d.ctrl[w.theta_act] = pos + w.kv / w.kp * vel
         d.ctrl[w.motor_act] = self._tau
+        self._step_period(m, d)
+
+    def _step_period(self, m, d) -> None:
+        """The period's physics steps (each after its push force is set, with pushes), the sensors evaluated only
+        in the last one: sensordata is read only after the period, and no sensor feeds the dynamics, so the
+        trajectory and the sensor readings are those of every step computing them (_sensor_skip says when)."""
+        n = self.substeps
+        skip = self._sensor_skip
+        if skip is None or skip[0] is not m:
+            skip = self._sensor_skip = (m, _sensors_skippable(m), m.opt)
+        opt = skip[2] if skip[1] and n > 1 else None
+        flags = 0
+        if opt is not None:
+            flags = opt.disableflags
+            if flags & _DSBL_SENSOR:  # already off: nothing to skip
+                opt = None
         if self.pushes is None:
-            mujoco.mj_step(m, d, nstep=self.substeps)
-            return
-        for _ in range(self.substeps):
-            self.pushes.apply(d)
+            if opt is None:
+                mujoco.mj_step(m, d, nstep=n)
+                return
+            opt.disableflags = flags | _DSBL_SENSOR
+            try:
+                mujoco.mj_step(m, d, nstep=n - 1)
+            finally:
+                opt.disableflags = flags
             mujoco.mj_step(m, d)
+            return
+        for j in range(n):
+            self.pushes.apply(d)
+            if opt is None or j == n - 1:
+                mujoco.mj_step(m, d)
+                continue
+            opt.disableflags = flags | _DSBL_SENSOR
+            try:
+                mujoco.mj_step(m, d)
+            finally:
+                opt.disableflags = flags
 
     # -- loop -------------------------------------------------------------------------
     def run(self, policy: Callable[[float, Sample], Command], duration: float, *,
@@ -545,7 +677,10 @@ class Harness:
                 s = self.sample()
                 t = s.t - t0
                 row = {"t": t}
-                row.update(log_sample(s) if log_sample else default_columns(s, self.world))
+                if log_sample:
+                    row.update(log_sample(s))
+                else:
+                    _default_columns(row, s, self.world)
                 if s.fell and not meta["fell"]:
                     meta["fell"], meta["t_fall"] = True, t
                 cmd = policy(t, s)
@@ -564,7 +699,7 @@ class Harness:
                 if self.torque:
                     self.set_torque(cmd.tau)
                 self.advance()
-                if not np.isfinite(self.world.data.qpos).all():
+                if not _finite(measure.views(self.world).qpos):
                     meta["fell"], meta["t_fall"], meta["stopped"] = True, t, "diverged"
                     break
                 if bar is not None:
@@ -592,6 +727,39 @@ class Harness:
         meta["tau_sat_joint_ticks"] += n
 
 
+_DSBL_SENSOR = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
+def _sensors_skippable(m) -> bool:
+    """Whether a period's steps but the last may run with the sensors off (mjDSBL_SENSOR) for the same trajectory
+    and readings: sensors without a history buffer, delay or plugin (a stateless reading of the step's state)."""
+    if m.nsensor == 0 or m.nplugin:
+        return False
+    hist = getattr(m, "sensor_history", None)
+    if hist is not None and np.any(np.asarray(hist)[:, 0]):
+        return False
+    delay = getattr(m, "sensor_delay", None)
+    return not (delay is not None and np.any(delay))
+
+
+def _row_pieces(rows: list) -> list:
+    """``rows`` (the control row of each slot) as (slots, rows) pieces: a slice of slots holding consecutive rows
+    (a slice of them), or holding one row (its index) each."""
+    pieces, p, n = [], 0, len(rows)
+    while p < n:
+        r, q = rows[p], p + 1
+        if q < n and rows[q] == r + 1:
+            while q < n and rows[q] == rows[q - 1] + 1:
+                q += 1
+            pieces.append((slice(p, q), slice(r, r + q - p)))
+        else:
+            while q < n and rows[q] == r:
+                q += 1
+            pieces.append((slice(p, q), r))
+        p = q
+    return pieces
+
+
 class _CtrlHistory:
     """The theta servos' MuJoCo actuator history buffers (``nsample`` >= the substeps, zero-order hold), loaded
     with a control period's servo controls so that one ``mj_step(m, d, nstep)`` applies control row j at step j.
@@ -613,6 +781,8 @@ class _CtrlHistory:
         self.rows = np.maximum(k - (nsample - substeps), 0)
         self._slots = {}  # cursor -> (timestamp indices, value indices), (nj, nsample) each, in ring order
         self._cursor = int(self.adr[0] + 1)
+        self._views = None  # (data, the block, its timestamps (nj, nsample), its values transposed) for load
+        self._ring = {}     # cursor -> (timestamp offsets in slot order, _row_pieces of the control rows)
         # the buffers one after the other (as MuJoCo lays them out): one block of rows, filled by slices
         width = 2 + 2 * nsample
         self._block = (slice(int(self.adr[0]), int(self.adr[0]) + width * self.adr.size), (self.adr.size, width)) \
@@ -631,18 +801,26 @@ class _CtrlHistory:
 
     def load(self, d, ctrl: np.ndarray) -> None:
         """Fill the buffers for the period starting now with ``ctrl`` (substeps, nj): step j applies ``ctrl[j]``."""
+        if self._block is not None:
+            # the block's timestamps and values as views (kept per MjData: its arrays do not move), and per cursor
+            # the ring order in slot order: slot p holds ring entry (p - s) mod n, s = the oldest slot
+            views = self._views
+            if views is None or views[0] is not d:
+                n = self.n
+                blk = d.history[self._block[0]].reshape(self._block[1])
+                views = self._views = (d, blk, blk[:, 2:2 + n], blk[:, 2 + n:].T)
+            _, blk, times, vals_T = views
+            c = int(blk[0, 1])  # the servos step together: one cursor
+            ring = self._ring.get(c)
+            if ring is None:
+                j = (np.arange(self.n) - (c + 1) % self.n) % self.n
+                ring = self._ring[c] = (self.offsets[j], _row_pieces(self.rows[j].tolist()))
+            np.add(d.time, ring[0], out=times)
+            for slots, rows in ring[1]:  # vals_T[p] = ctrl[rows in slot order][p], by a few slices
+                vals_T[slots] = ctrl[rows]
+            return
         h = d.history
         c = int(h[self._cursor])  # the servos step together: one cursor
-        if self._block is not None:
-            n = self.n
-            blk = h[self._block[0]].reshape(self._block[1])
-            times, vals = d.time + self.offsets, ctrl.T[:, self.rows]
-            s = (c + 1) % n  # the oldest slot: the ring from there is s..n-1, then 0..s-1
-            blk[:, 2 + s:2 + n] = times[:n - s]
-            blk[:, 2:2 + s] = times[n - s:]
-            blk[:, 2 + n + s:] = vals[:, :n - s]
-            blk[:, 2 + n:2 + n + s] = vals[:, n - s:]
-            return
         idx = self._slots.get(c)
         if idx is None:
             ring = self.adr.reshape(-1, 1) + 2 + (c + 1 + np.arange(self.n)) % self.n  # oldest first
@@ -653,8 +831,14 @@ class _CtrlHistory:
 
 def default_columns(s: Sample, world: World) -> dict:
     """The measured columns every run logs (planar: x, z and pitch only)."""
+    return _default_columns({}, s, world)
+
+
+def _default_columns(row: dict, s: Sample, world: World) -> dict:
+    """default_columns added to ``row`` (returned)."""
     cx, cy, cz = s.state.com.tolist()
-    row = {"com_x": cx, "com_z": cz}
+    row["com_x"] = cx
+    row["com_z"] = cz
     fx, fy, fz, tx, ty, tz = s.wrench.tolist()
     gx, gy, gz, ux, uy, uz = s.wrench_ft.tolist()
     (zx, zy), (zfx, zfy) = s.zmp.tolist(), s.zmp_ft.tolist()

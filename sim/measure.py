@@ -65,33 +65,31 @@ def contact_wrenches(world, point=None) -> dict:
     (rows: normal, tangent 1, tangent 2) as ``mj_contactForce`` gives them (decoded here from ``efc_force`` for
     a pyramidal cone with condim 3, the same sums), rotated to S axes (one stacked product for all), the torque
     moved to ``point`` and summed per foot from zero in contact order."""
+    return _contact_wrenches(world, point)[0]
+
+
+def _contact_wrenches(world, point=None) -> tuple:
+    """(contact_wrenches, their sum over the feet from zero in foot order as a list of 6 floats: the sum
+    ``sum(per_foot.values(), np.zeros(6))`` to the bit)."""
     m, d = world.model, world.data
     ref = d.site_xpos[world.support.site] if point is None else np.asarray(point, dtype=float)
     feet = world.feet
     acc = [[0.0] * 6 for _ in feet]
     if d.ncon:
         con = d.contact
-        by_geom = _sole_geoms(world)
-        floor = world.floor_geom
-        sel, signs, which, adrs = [], [], [], []
-        for i, ((g1, g2), adr) in enumerate(zip(con.geom.tolist(), con.efc_address.tolist())):
-            if g1 == floor and g2 in by_geom:
-                sign, foot = 1.0, by_geom[g2]   # the contact force acts on geom2 along +normal (geom1 -> geom2)
-            elif g2 == floor and g1 in by_geom:
-                sign, foot = -1.0, by_geom[g1]
-            else:
-                continue
-            if adr < 0:
-                continue
-            sel.append(i)
-            signs.append(sign)
-            which.append(foot)
-            adrs.append(adr)
-        if sel:
+        # the floor-sole contacts, their signs, feet and constraint addresses depend only on the contacts' geoms and
+        # addresses (and the model): kept per (geoms, addresses)
+        key = (con.geom.tobytes(), con.efc_address.tobytes())
+        cache = world.__dict__.setdefault("_ifpc_contact_sel", {})
+        hit = cache.get(key)
+        if hit is None:
+            if len(cache) > 4096:
+                cache.clear()
+            hit = cache[key] = _contact_selection(world, con)
+        sel, signs, which, adrs, condim3, groups = hit
+        if adrs:
             torque = None
-            if len(sel) == sel[-1] + 1:  # every contact from the first (the usual case): slices, not copies
-                sel = slice(0, len(sel))
-            if m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and all(x == 3 for x in con.dim[sel].tolist()):
+            if condim3 and m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL:
                 # mju_decodePyramid: f_n = sum of the 4 pyramid forces (from 0), f_ti = (p_2i - p_2i+1) mu_i
                 efc = d.efc_force.tolist()
                 local = []
@@ -108,22 +106,70 @@ def contact_wrenches(world, point=None) -> dict:
                     torque = buf[:, 3:]
             frame_T = con.frame[sel].reshape(-1, 3, 3).transpose(0, 2, 1)
             f = np.matmul(frame_T, local[:, :, None]).reshape(-1, 3).tolist()
-            # without contact torques (condim 3) frame^T 0 = +-0 adds nothing to the sums below
-            t = ([(0.0, 0.0, 0.0)] * len(adrs) if torque is None
-                 else np.matmul(frame_T, torque[:, :, None]).reshape(-1, 3).tolist())
             rx, ry, rz = ref.tolist()
-            for (px, py, pz), (fx, fy, fz), (tx, ty, tz), sign, k in zip(con.pos[sel].tolist(), f, t, signs, which):
-                fx, fy, fz = sign * fx, sign * fy, sign * fz
-                tx, ty, tz = sign * tx, sign * ty, sign * tz
-                ax, ay, az = px - rx, py - ry, pz - rz
-                w = acc[k]
-                w[0] += fx
-                w[1] += fy
-                w[2] += fz
-                w[3] += tx + (ay * fz - az * fy)
-                w[4] += ty + (az * fx - ax * fz)
-                w[5] += tz + (ax * fy - ay * fx)
-    return {f.name: np.array(acc[k]) for k, f in enumerate(feet)}
+            if torque is None:
+                # without contact torques (condim 3) the torque rows are frame^T 0 = +-0: adding them changes no sum
+                # below (an accumulator starting at +0 never becomes -0), so they are left out
+                pos = con.pos[sel].tolist()
+                for k, rows in groups:  # foot by foot, its contacts in contact order: the same sums
+                    w0 = w1 = w2 = w3 = w4 = w5 = 0.0
+                    for j in rows:
+                        sign = signs[j]
+                        fx, fy, fz = f[j]
+                        px, py, pz = pos[j]
+                        fx, fy, fz = sign * fx, sign * fy, sign * fz
+                        ax, ay, az = px - rx, py - ry, pz - rz
+                        w0 += fx
+                        w1 += fy
+                        w2 += fz
+                        w3 += ay * fz - az * fy
+                        w4 += az * fx - ax * fz
+                        w5 += ax * fy - ay * fx
+                    acc[k] = [w0, w1, w2, w3, w4, w5]
+            else:
+                t = np.matmul(frame_T, torque[:, :, None]).reshape(-1, 3).tolist()
+                for (px, py, pz), (fx, fy, fz), (tx, ty, tz), sign, k in zip(con.pos[sel].tolist(), f, t, signs, which):
+                    fx, fy, fz = sign * fx, sign * fy, sign * fz
+                    tx, ty, tz = sign * tx, sign * ty, sign * tz
+                    ax, ay, az = px - rx, py - ry, pz - rz
+                    w = acc[k]
+                    w[0] += fx
+                    w[1] += fy
+                    w[2] += fz
+                    w[3] += tx + (ay * fz - az * fy)
+                    w[4] += ty + (az * fx - ax * fz)
+                    w[5] += tz + (ax * fy - ay * fx)
+    total = [0.0] * 6
+    for w in acc:
+        total = [x + y for x, y in zip(total, w)]
+    return {f.name: np.array(acc[k]) for k, f in enumerate(feet)}, total
+
+
+def _contact_selection(world, con) -> tuple:
+    """(rows, signs, feet, constraint addresses, all of condim 3, per foot (foot index, its positions in the rows))
+    of the floor-sole contacts of ``con`` with constraint rows, in contact order; rows a slice when they are every
+    contact from the first."""
+    by_geom = _sole_geoms(world)
+    floor = world.floor_geom
+    sel, signs, which, adrs = [], [], [], []
+    for i, ((g1, g2), adr) in enumerate(zip(con.geom.tolist(), con.efc_address.tolist())):
+        if g1 == floor and g2 in by_geom:
+            sign, foot = 1.0, by_geom[g2]   # the contact force acts on geom2 along +normal (geom1 -> geom2)
+        elif g2 == floor and g1 in by_geom:
+            sign, foot = -1.0, by_geom[g1]
+        else:
+            continue
+        if adr < 0:
+            continue
+        sel.append(i)
+        signs.append(sign)
+        which.append(foot)
+        adrs.append(adr)
+    condim3 = bool(sel) and all(x == 3 for x in con.dim[sel].tolist())
+    if sel and len(sel) == sel[-1] + 1:  # every contact from the first (the usual case): slices, not copies
+        sel = slice(0, len(sel))
+    groups = [(k, [j for j, foot in enumerate(which) if foot == k]) for k in sorted(set(which))]
+    return sel, signs, which, adrs, condim3, groups
 
 
 def contact_wrench(world, point=None, feet=None) -> np.ndarray:
@@ -172,14 +218,19 @@ def ft_wrench(world, point=None, feet=None) -> np.ndarray:
 
 def _ft_sum(world, idx, R, p, ref) -> np.ndarray:
     """ft_wrench from the F/T sites' orientations R (nf, 3, 3), positions p and the point ref (lists)."""
-    d = world.data
-    sens = d.sensordata
-    f_par = np.matmul(R, sens[idx["force"]][:, :, None])[:, :, 0].tolist()
-    t_par = np.matmul(R, sens[idx["torque"]][:, :, None])[:, :, 0].tolist()
+    return np.array(_ft_acc(world, idx, R, p, ref))
+
+
+def _ft_acc(world, idx, R, p, ref) -> list:
+    """_ft_sum as a list of 6 floats."""
+    a = views(world)
+    sens = a.sensordata
+    # R f and R t of every foot in one stacked product: (2, nf) products (3, 3) @ (3, 1), as R @ each alone
+    f_par, t_par = np.matmul(R, sens[idx["force_torque"]]).reshape(2, -1, 3).tolist()
     rx, ry, rz = ref
     acc = [0.0] * 6
     for (fx, fy, fz), (tx, ty, tz), (px, py, pz), (cx, cy, cz), (gx, gy, gz) in zip(
-            f_par, t_par, p, d.subtree_com[idx["body"]].tolist(), idx["w_grav"]):
+            f_par, t_par, p, a.subtree_com[idx["body"]].tolist(), idx["w_grav"]):
         # f = -f_par + w_grav; t = -(t_par + (p - ref) x f_par) + (c - ref) x w_grav  (foot_ft_wrench)
         ax, ay, az = px - rx, py - ry, pz - rz
         bx, by, bz = cx - rx, cy - ry, cz - rz
@@ -189,7 +240,7 @@ def _ft_sum(world, idx, R, p, ref) -> np.ndarray:
              -(tz + (ax * fy - ay * fx)) + (bx * gy - by * gx))
         for i in range(6):
             acc[i] += w[i]
-    return np.array(acc)
+    return acc
 
 
 def _ft_index(world, feet) -> dict:
@@ -205,6 +256,7 @@ def _ft_index(world, feet) -> dict:
             "body": np.array([f.ft_body for f in feet], dtype=np.intp),
             "w_grav": [(0.0, 0.0, float(f.subtree_mass * G0)) for f in feet],  # minus the weight: m g e_z
         }
+        idx["force_torque"] = np.stack([idx["force"], idx["torque"]])[..., None]  # (2, nf, 3, 1)
     return idx
 
 
@@ -218,6 +270,14 @@ def zmp(wrench, min_fz: float = 1e-6) -> np.ndarray:
     return np.array([-w[4] / fz, w[3] / fz])  # ifpc.conventions.zmp_from_wrench of one wrench
 
 
+def _zmp_of(w, min_fz: float = 1e-6) -> np.ndarray:
+    """zmp of a wrench given as a sequence of floats (the same divisions)."""
+    fz = w[2]
+    if fz <= min_fz:
+        return np.array([np.nan, np.nan])
+    return np.array([-w[4] / fz, w[3] / fz])
+
+
 def foot_pose(world, foot) -> tuple[np.ndarray, np.ndarray]:
     """World pose (R, p) of a foot's sole frame."""
     d = world.data
@@ -226,7 +286,20 @@ def foot_pose(world, foot) -> tuple[np.ndarray, np.ndarray]:
 
 def tilt_deg(R) -> float:
     """Angle (deg) between a frame's z axis and the vertical."""
-    c = float(R[2][2])
+    return _tilt_of(float(R[2][2]))
+
+
+def _tilts(c1: float, c2: float) -> tuple[float, float]:
+    """(_tilt_of(c1), _tilt_of(c2)) through one arccos and one degrees on the pair (numpy's loops give each
+    element what they give it alone)."""
+    c1 = 1.0 if c1 > 1.0 else -1.0 if c1 < -1.0 else c1
+    c2 = 1.0 if c2 > 1.0 else -1.0 if c2 < -1.0 else c2
+    t1, t2 = np.degrees(np.arccos(np.array((c1, c2)))).tolist()
+    return t1, t2
+
+
+def _tilt_of(c: float) -> float:
+    """tilt_deg of a frame whose R[2, 2] is ``c``."""
     c = 1.0 if c > 1.0 else -1.0 if c < -1.0 else c  # clipped to [-1, 1] (NaN stays NaN)
     return float(np.degrees(np.arccos(c)))
 
@@ -245,27 +318,53 @@ class State:
 
 
 _LINANG = np.array([3, 4, 5, 0, 1, 2])  # MuJoCo (rot, lin) -> (lin, ang)
+_OBJ_BODY = mujoco.mjtObj.mjOBJ_BODY
+_EYE4 = np.eye(4)
+_EYE4.flags.writeable = False
+
+
+class _Views:
+    """Views of the fixed-size arrays of one MjData that the measurement reads (an MjData's arrays do not move:
+    the views stay those arrays; reading them through the MjData makes a new view each time)."""
+
+    NAMES = ("qpos", "qvel", "xpos", "xmat", "site_xpos", "site_xmat", "subtree_com", "subtree_linvel",
+             "subtree_angmom", "sensordata")
+    __slots__ = ("data",) + NAMES
+
+    def __init__(self, d):
+        self.data = d
+        for name in self.NAMES:
+            setattr(self, name, getattr(d, name))
+
+
+def views(world) -> _Views:
+    """The :class:`_Views` of ``world.data``, kept on the world (made again for another MjData)."""
+    v = world.__dict__.get("_ifpc_views")
+    if v is None or v.data is not world.data:
+        v = world.__dict__["_ifpc_views"] = _Views(world.data)
+    return v
 
 
 def state(world) -> State:
     """Measured state (needs ``mj_forward``/``mj_step`` to have run; subtree velocities are computed here)."""
     m, d = world.model, world.data
-    theta = d.qpos[world.theta_qadr]   # fancy indexing: copies
-    dtheta = d.qvel[world.theta_dadr]
+    a = views(world)
+    theta = a.qpos[world.theta_qadr]   # fancy indexing: copies
+    dtheta = a.qvel[world.theta_dadr]
     b = world.base_body
-    T = np.zeros((4, 4))
-    T[:3, :3] = d.xmat[b].reshape(3, 3)
-    T[:3, 3] = d.xpos[b]
-    T[3, 3] = 1.0
+    T = _EYE4.copy()
+    T[:3, :3] = a.xmat[b].reshape(3, 3)
+    T[:3, 3] = a.xpos[b]
     v = np.zeros(6)
-    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
+    mujoco.mj_objectVelocity(m, d, _OBJ_BODY, b, v, 0)
     mujoco.mj_subtreeVel(m, d)
     r = world.root_body
-    com = d.subtree_com[r].copy()
-    vcom = d.subtree_linvel[r].copy()
+    com = a.subtree_com[r].copy()
+    vcom = a.subtree_linvel[r].copy()
     mass = world.mass
-    lx, ly, lz = (mass * x for x in vcom.tolist())             # m dr_G
+    vx, vy, vz = vcom.tolist()
+    lx, ly, lz = mass * vx, mass * vy, mass * vz               # m dr_G
     cx, cy, cz = com.tolist()
-    hx, hy, hz = d.subtree_angmom[r].tolist()
+    hx, hy, hz = a.subtree_angmom[r].tolist()
     momentum = np.array([lx, ly, lz, (cy * lz - cz * ly) + hx, (cz * lx - cx * lz) + hy, (cx * ly - cy * lx) + hz])
     return State(theta, dtheta, T, v[_LINANG], com, vcom, momentum)

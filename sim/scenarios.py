@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ifpc.runtime.controller import Status
 from ifpc.runtime.references import controller_reference, extremity_rows_in_base, fill_reference_table
 from ifpc.sim.faults import Faults, PushSchedule, Sensors
 from ifpc.sim.harness import Command, Harness, Log, posture_hold
@@ -316,9 +317,11 @@ class _ControllerPolicy:
         # the base acceleration, for the swing foot's S-frame reference: the measured base twist (velocity of
         # B's origin ; angular velocity, S axes) differenced over one tick
         base_acc = None
-        if self.prev_twist is not None and self.base_acc_ff:
+        # (read only by a Reference per tick or the S-frame extremities of the packed table)
+        if self.prev_twist is not None and self.base_acc_ff and (self._table is None or self._in_s):
             base_acc = (st.base_twist - self.prev_twist) / self.dt
-        self.prev_twist = st.base_twist.copy()
+        if self._table is None or self._in_s:
+            self.prev_twist = st.base_twist.copy()
         res = self._tick(k, ref, st, base_acc)
         theta_ref, dtheta_ref = res.theta_ref, res.dtheta_ref
         if not res.ok:  # the controller kept its last references: hold them (no rate)
@@ -327,11 +330,12 @@ class _ControllerPolicy:
                 self.first_error = (t, res.status.name)
         row = dict(self._ref_rows[k])
         _cmd_row(row, res.wrench, self.world.planar)
-        row["status"] = res.status.name
+        status = res.status
+        row["status"] = _STATUS_NAMES[status] if type(status) is Status else status.name
         row["flags"] = int(res.flags)
         rows, err = self._err_rows, res.ext_err
         for j, col in enumerate(self._err_cols):  # the controller's own pose errors (in B)
-            e = err[j][rows]
+            e = err[j, rows]
             row[col] = math.sqrt(e.dot(e))  # np.linalg.norm
         e = res.base_err[rows]
         row["ctrl_base_err"] = math.sqrt(e.dot(e))
@@ -339,10 +343,18 @@ class _ControllerPolicy:
         self._ext_cols(row, ref, s)
         # reference continuity (a jump at the double -> single switch would show here)
         if self.prev_theta_ref is not None:
-            step = (theta_ref - self.prev_theta_ref) / self.dt
-            row["dtheta_ref_max"] = float(np.abs(step).max())
-            if self.prev_dref is not None:
-                row["ddtheta_ref_max"] = float(np.abs(step - self.prev_dref).max() / self.dt)
+            if self.prev_dref is None:
+                step = (theta_ref - self.prev_theta_ref) / self.dt
+                row["dtheta_ref_max"] = float(np.abs(step).max())
+            else:  # the step and its change in one (2, nj) array: one abs and one max for both
+                both = np.empty((2,) + np.shape(theta_ref))
+                step = both[0]
+                np.subtract(theta_ref, self.prev_theta_ref, out=step)
+                np.divide(step, self.dt, out=step)
+                np.subtract(step, self.prev_dref, out=both[1])
+                m0, m1 = np.abs(both).max(axis=1).tolist()
+                row["dtheta_ref_max"] = m0
+                row["ddtheta_ref_max"] = m1 / self.dt
             self.prev_dref = step
         self.prev_theta_ref = np.asarray(theta_ref, float).copy()
         self.joints["t"].append(t)
@@ -358,8 +370,12 @@ class _ControllerPolicy:
         return Command(theta_ref, dtheta_ref, row=row, tau=tau)
 
 
+#: Status -> its name (Enum.name is a slow property)
+_STATUS_NAMES = {st: st.name for st in Status}
+
+
 def _cmd_row(row, W, planar):
-    W = np.asarray(W, float).tolist()
+    W = (W if type(W) is np.ndarray and W.dtype == np.float64 else np.asarray(W, float)).tolist()
     if planar:
         row.update(fx_cmd=W[0], fz_cmd=W[1], ty_cmd=W[2])
     else:
@@ -432,13 +448,13 @@ class _ExtremityColumns:
             e = exts.get(h)
             if e is None or h not in fB:
                 continue
-            T = fB[h]
-            p = e.pos
+            T = fB[h][:3, 3].tolist()   # the same values as T[i, 3] and p[i], as floats
+            p = e.pos.tolist()
             for c_ref, c, i in cols:
                 row[c_ref] = p[i]
-                row[c] = T[i, 3]
-            row[vz_ref] = e.vel[2]
-            row[vz] = s.vel_B[h][2]
+                row[c] = T[i]
+            row[vz_ref] = float(e.vel[2])
+            row[vz] = float(s.vel_B[h][2])
             for a_ref, a, c_ref, c in alias:  # the generic hand_* columns follow the first hand
                 row[a_ref] = row[c_ref]
                 row[a] = row[c]

@@ -12,7 +12,7 @@ from ifpc.conventions import G0, Sole
 from ifpc.derive.config import load_config
 from ifpc.runtime import load
 from ifpc.sim import measure
-from ifpc.sim.harness import Harness, Log, posture_hold
+from ifpc.sim.harness import Command, Harness, Log, posture_hold
 from ifpc.sim.metrics import compute_metrics
 from ifpc.sim.mjcheck import build_model, mujoco_momentum
 from ifpc.sim.world import FrameError, WorldOptions, build_world
@@ -266,23 +266,50 @@ def test_history_stepping_with_pushes(robot):
 
 
 def test_one_mj_step_call_per_period(robot, monkeypatch):
-    """No Python between the physics steps: one mj_step(model, data, nstep=substeps) per control period; the
-    world's theta servos have a history buffer of at least a period's steps, the locked joints' servos none."""
+    """No Python between the physics steps: per control period one mj_step(model, data, nstep=substeps - 1) with
+    the sensors off (mjDSBL_SENSOR: nobody reads them before the period's end) and one mj_step(model, data) with
+    them on, the flags restored after; the world's theta servos have a history buffer of at least a period's
+    steps, the locked joints' servos none."""
     name, config, gen, world, theta0 = robot
     m = world.model
     assert np.all(m.actuator_history[world.theta_act, 0] >= 10) and np.all(m.actuator_history[world.theta_act, 1] == 0)
     assert np.all(m.actuator_historyadr[world.locked_act] < 0) and not np.any(m.actuator_delay)
     import ifpc.sim.harness as harness_module
+    assert harness_module._sensors_skippable(m) and m.nsensor > 0
+    off = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    flags0 = m.opt.disableflags
     calls = []
     step = mujoco.mj_step
 
     def counting(model, data, nstep=1):
-        calls.append(nstep)
+        calls.append((nstep, bool(model.opt.disableflags & off)))
         step(model, data, nstep)
     monkeypatch.setattr(harness_module.mujoco, "mj_step", counting)
     h, log = _hold(world, theta0, 0.05)
-    assert calls == [h.substeps] * 10 and h.substeps == 10
+    assert calls == [(h.substeps - 1, True), (1, False)] * 10 and h.substeps == 10
+    assert m.opt.disableflags == flags0
     assert np.allclose(world.data.ctrl[world.theta_act], theta0, atol=1e-12)
+
+
+def test_sensors_off_in_a_period_change_nothing(robot):
+    """The period's first steps without the sensors: the same trajectory and sensor readings, to the bit, as
+    every step computing them (a model the harness does not skip on: a sensor with a plugin, history or delay,
+    reads every step)."""
+    name, config, gen, world, theta0 = robot
+    import ifpc.sim.harness as harness_module
+    runs = []
+    for skip in (True, False):
+        world.place(theta0)
+        h = Harness(world)
+        h.reset(theta0)
+        if not skip:
+            h._sensor_skip = (world.model, False, world.model.opt)
+        direction = np.random.default_rng(3).uniform(-1, 1, theta0.size)
+        log = h.run(lambda t, s: Command(theta0 + 0.01 * np.sin(2 * np.pi * 2 * t) * direction), 0.1)
+        runs.append((world.data.qpos.copy(), world.data.qvel.copy(), world.data.sensordata.copy(), log["fz_ft"]))
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+    assert harness_module._sensors_skippable(world.model)
 
 
 def test_log_csv_round_trip(tmp_path, read_log):

@@ -143,6 +143,7 @@ def test_sample_frames_are_the_per_frame_formulas():
         com, lin = st.com, world.mass * st.com_vel
         assert _bits(st.momentum, np.concatenate([lin, measure.cross3(com, lin) + d.subtree_angmom[world.root_body]]))
         assert measure.tilt_deg(s.support_R) == float(np.degrees(np.arccos(np.clip(s.support_R[2, 2], -1, 1))))
+        assert s.tilt_deg == measure.tilt_deg(s.support_R)
         h.run(h.sway, 0.005)
 
 
@@ -230,3 +231,49 @@ def test_history_block_fill_is_the_ring_fill():
         slow_hist.load(d, ctrl)
         assert np.array_equal(d.history, fast)
         assert np.count_nonzero(fast != init) == 2 * hist.n * world.nj
+
+
+@pytest.mark.parametrize("name", ["hrp2", "talos"])
+def test_accel_plan_is_servo_targets(name):
+    """Harness._plan_accel (the period's accel interpolation, per-joint vectors stacked) against servo_targets at the
+    period's step times and ``target + kv/kp velocity``: the same servo controls and period end, to the bit, over
+    consistent, inconsistent (frozen with a rate) and jumping references."""
+    config, world, theta0 = _world(name)
+    h = Harness(world, control_dt=0.005)
+    h.reset(theta0)
+    rng = np.random.default_rng(4)
+    theta = theta0.copy()
+    dtheta = np.zeros_like(theta)
+    for k in range(40):
+        kind = k % 4
+        if kind == 0:   # consistent: theta_k = theta_{k-1} + h dtheta_k
+            dtheta = dtheta + 0.005 * rng.normal(size=theta.size)
+            theta = theta + 0.005 * dtheta
+        elif kind == 1:  # frozen references with a rate
+            pass
+        elif kind == 2:  # a jump
+            theta = theta + 1e-3 * rng.normal(size=theta.size)
+        else:            # no rate given: the slope
+            theta = theta + 1e-4 * rng.normal(size=theta.size)
+        h.command(theta, None if kind == 3 else dtheta)
+        pos, vel = h.servo_targets(h._taus)  # the reference formulas
+        n = h.substeps
+        assert _bits(h._ctrl, pos[:n] + world.kv / world.kp * vel[:n])
+        assert _bits(h._end[0], pos[n]) and _bits(h._end[1], vel[n])
+        if k % 5 == 0:
+            h.advance()
+
+
+def test_paired_tilts_are_tilt_deg():
+    """measure._tilts (one arccos on the pair, Harness.sample's support and base tilts) against tilt_deg of each:
+    the same numbers, near the vertical, anywhere in [-1, 1], clipped outside it, NaN."""
+    rng = np.random.default_rng(5)
+    c = np.concatenate([1 - 10.0 ** -rng.uniform(2, 17, 4000), rng.uniform(-1, 1, 4000), [1.0 + 1e-12, -1 - 1e-12, 0.0]])
+    pairs = c.reshape(-1, 1)[: c.size // 2 * 2].reshape(-1, 2).tolist() + [[math.nan, 0.5], [0.5, math.nan]]
+    for c1, c2 in pairs:
+        t1, t2 = measure._tilts(c1, c2)
+        R1, R2 = np.eye(3), np.eye(3)
+        R1[2, 2], R2[2, 2] = c1, c2
+        for t, R in ((t1, R1), (t2, R2)):
+            ref = measure.tilt_deg(R)
+            assert t == ref or (math.isnan(t) and math.isnan(ref)), (c1, c2)
