@@ -1,6 +1,6 @@
 """benchmarks/sim_speed.py runs end to end (one short run per scenario): the closed loop's parts, the raw
-MuJoCo stepping rate and the table with finite positive numbers; one mj_step call per control period in
-angle mode. No time is asserted."""
+MuJoCo stepping rate and the table with finite positive numbers; two mj_step calls per control period in
+angle mode (the period's first steps without sensors, the last with them). No time is asserted."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def test_sim_speed(tmp_path):
     (r,) = rows
     m = r["median_run"]
     assert m["ticks"] == 21 and not m["fell"]
-    assert m["mj_step_calls_per_tick"] == 1.0  # the period's physics steps in one call
+    assert m["mj_step_calls_per_tick"] == 2.0  # the period: mj_step(nstep=9) without sensors, one step with them
     for x in (r["realtime_factor"], r["raw_realtime_factor"], r["cpu_realtime_factor"], r["raw_us_per_step"],
               r["in_loop_mujoco_realtime_factor"], *m["us_per_tick"].values()):
         assert math.isfinite(x) and x > 0, r
