@@ -557,11 +557,11 @@ class Controller:
             raise RuntimeError("struct size not a multiple of the real type")
         return ints, reals, arrays, np.array([i for _, i in reals], dtype=np.intp)
 
-    def _read_raw(self, s: _CStruct, fields_: tuple) -> dict:
-        """What _read gives (the same values), from one copy of the struct's bytes."""
-        ints, reals, arrays, real_index = fields_
+    def _read_scalars(self, s: _CStruct, fields_: tuple, vals: dict) -> np.ndarray:
+        """The int and real scalar fields of struct s into vals (as _read gives them); returns one copy of the
+        struct's reals as float64, from which the array fields are views."""
+        ints, reals, _, real_index = fields_
         c = s.c
-        vals = {}
         for name, typ in ints:
             v = getattr(c, name)
             memo = _INT_VALUES.get(typ)
@@ -578,7 +578,13 @@ class Controller:
         if reals:  # the real scalars in one gather: float(real[i]) each
             for (name, _), x in zip(reals, real[real_index].tolist()):
                 vals[name] = x
-        for name, i, j, shape in arrays:
+        return real
+
+    def _read_raw(self, s: _CStruct, fields_: tuple) -> dict:
+        """What _read gives (the same values), from one copy of the struct's bytes."""
+        vals = {}
+        real = self._read_scalars(s, fields_, vals)
+        for name, i, j, shape in fields_[2]:
             vals[name] = real[i:j] if shape is None else real[i:j].reshape(shape)
         return vals
 
@@ -786,32 +792,15 @@ class Controller:
         """The TickResult of the output struct: _read_raw's values (one copy of the struct's bytes), set without
         TickResult's keyword call; the arrays a tick's caller reads first (_EAGER_OUT) made now, the others
         (views of the same copy) when first read."""
-        ints, reals, arrays, real_index = self._out_fields
+        arrays = self._out_fields[2]
         split = self._out_split
         if split is None:
             eager = tuple(a for a in arrays if a[0] in _EAGER_OUT)
             split = self._out_split = (eager, {name: (i, j, shape) for name, i, j, shape in arrays
                                                if name not in _EAGER_OUT})
-        s = self._out_c
-        c = s.c
         res = _new_tick_result(_LazyTickResult)
         vals = res.__dict__
-        for name, typ in ints:
-            v = getattr(c, name)
-            memo = _INT_VALUES.get(typ)
-            if memo is None:  # a plain int type
-                vals[name] = typ(v)
-                continue
-            x = memo.get(v)
-            if x is None:
-                x = memo[v] = typ(v)
-            vals[name] = x
-        real = s.raw.copy().view(self._dtype)
-        if real.dtype != np.float64:
-            real = real.astype(np.float64)
-        if reals:
-            for (name, _), x in zip(reals, real[real_index].tolist()):
-                vals[name] = x
+        real = self._read_scalars(self._out_c, self._out_fields, vals)
         for name, i, j, shape in split[0]:
             vals[name] = real[i:j] if shape is None else real[i:j].reshape(shape)
         vals["_lazy_fields"] = (real, split[1])

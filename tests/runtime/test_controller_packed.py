@@ -15,6 +15,8 @@ from ifpc.runtime.controller import Controller, Reference, TickResult, _phase
 from ifpc.runtime.planning import scenario
 from ifpc.runtime.references import controller_reference, extremity_rows_in_base, fill_reference_table
 
+from test_controller import random_reference  # beside this file (pytest puts a test file's folder on sys.path)
+
 ROOT = Path(__file__).resolve().parents[2]
 FOLDERS = {"hrp2_sagittal": ROOT / "generated" / "hrp2_sagittal", "talos_rf": ROOT / "generated" / "talos_rf"}
 
@@ -43,14 +45,8 @@ def _same(a: TickResult, b: TickResult) -> None:
 
 
 def _random_reference(c: Controller, rng) -> Reference:
-    ref = c.hold_reference()
-    ref.Q = rng.normal(0.0, 20.0, c.nt)
-    ref.iQ = rng.normal(0.0, 5.0, c.nt)
-    ref.iiQ = ref.iiQ + rng.normal(0.0, 1.0, c.nt)
-    ref.ext_vel = rng.normal(0.0, 0.1, ref.ext_vel.shape)
-    ref.ext_acc = rng.normal(0.0, 1.0, ref.ext_acc.shape)
-    ref.ext_pose[:, :3, 3] += rng.normal(0.0, 0.02, (c.ne, 3))
-    ref.posture = ref.posture + rng.normal(0.0, 0.05, c.nj)
+    """test_controller's random reference, in double support half of the time when there is a second foot."""
+    ref = random_reference(c, rng)
     ref.phase = "double" if c.second_foot is not None and rng.uniform() < 0.5 else "single"
     return ref
 
