@@ -391,12 +391,12 @@ def planned_angular_momentum(model, sc: Scenario, *, dt: float = 0.01, iteration
     R_goal = model.base_pose(theta0)[0][:3, :3]
     R_start = model.base_pose(theta)[0][:3, :3]
     turn = so3_log(R_start.T @ R_goal)
-    blend = smoothstep(np.asarray(sc.times(dt)) / max(sc.duration, dt))[0]
+    blend = smoothstep(ts / max(sc.duration, dt))[0]
     robot = model.manifest.robot
     lo, hi = np.asarray(robot.theta_min, float), np.asarray(robot.theta_max, float)
     thetas = np.zeros((ts.size, model.nj))
-    held = {j for n, p in sc.extremities.items() if p.frame == "B" for j in model.extremity_joints[n]}
-    free = [j for j in range(model.nj) if j not in held]
+    in_b = {j for n, p in sc.extremities.items() if p.frame == "B" for j in model.extremity_joints[n]}
+    free = [j for j in range(model.nj) if j not in in_b]
     for i, ref in enumerate(refs):
         for _ in range(iterations):
             rows, errs = [], []

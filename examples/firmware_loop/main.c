@@ -134,12 +134,6 @@ static int fail(const char *what, const char *detail)
     return 2;
 }
 
-/* The instance of tick k (0 in a v2 trace). */
-static int tick_instance(const trace_t *tr, int k)
-{
-    return tr->version < 3 ? 0 : (int)tr->ticks_data[(size_t)k * tr->tick_size + 2];
-}
-
 /* 1 if x is an integer in [lo, hi]. */
 static int is_int_in(double x, int lo, int hi)
 {
@@ -259,7 +253,7 @@ static int read_trace(const char *path, trace_t *tr)
     for (k = 0, r = 0, cur = -1; k < tr->ticks; ++k) {
         if (r < tr->n_resets && tr->resets[r].tick == k)
             cur = tr->resets[r++].instance;
-        if (!is_int_in(tr->ticks_data[(size_t)k * tr->tick_size + 2], 0, tr->instances - 1) || tick_instance(tr, k) != cur) {
+        if (tr->ticks_data[(size_t)k * tr->tick_size + 2] != (double)cur) { /* cur: a valid instance, from the resets */
             free(all);
             free(tr->resets);
             return fail("a tick's instance is not the one its last reset started", path);

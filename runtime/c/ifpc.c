@@ -1325,9 +1325,21 @@ static void transport_rows(const ifpc_real *pose, const ifpc_real *x, ifpc_real 
         y[r] = t[rows6[r]];
 }
 
+/* The arrays of the memory a handover carries, each with its used length: ifpc_state_t and ifpc_handover_t both name
+   them so (ifpc_export copies them out, ifpc_import checks and copies them in). */
+#define HANDOVER_ARRAYS(X) X(theta_meas, NJ) X(theta_ref, NJ) X(dtheta_ref, NJ) X(ddtheta_ref, NJ) X(tau, NJ) \
+    X(h_prev, NT) X(int_h, NT) X(iii_err, NT)
+
+/* y[n] = x[n]. */
+static void copy_n(int n, const ifpc_real *x, ifpc_real *y)
+{
+    int i;
+    for (i = 0; i < n; ++i)
+        y[i] = x[i];
+}
+
 int ifpc_export(const ifpc_state_t *st, const ifpc_real *pose, ifpc_handover_t *h)
 {
-    int j, r;
     if (!st || !h)
         return IFPC_BAD_ARG;
     if (st->magic != IFPC_MAGIC || !st->ready)
@@ -1342,18 +1354,9 @@ int ifpc_export(const ifpc_state_t *st, const ifpc_real *pose, ifpc_handover_t *
     h->nj = NJ;
     h->nt = NT;
     h->phase = st->phase;
-    for (j = 0; j < NJ; ++j) {
-        h->theta_meas[j] = st->theta_meas[j];
-        h->theta_ref[j] = st->theta_ref[j];
-        h->dtheta_ref[j] = st->dtheta_ref[j];
-        h->ddtheta_ref[j] = st->ddtheta_ref[j];
-        h->tau[j] = st->tau[j];
-    }
-    for (r = 0; r < NT; ++r) {
-        h->h_prev[r] = st->h_prev[r];
-        h->int_h[r] = st->int_h[r];
-        h->iii_err[r] = st->iii_err[r];
-    }
+#define TO_HANDOVER(name, n) copy_n(n, st->name, h->name);
+    HANDOVER_ARRAYS(TO_HANDOVER)
+#undef TO_HANDOVER
     if (pose) {
         transport_rows(pose, h->h_prev, h->h_prev);
         transport_rows(pose, h->int_h, h->int_h);
@@ -1365,7 +1368,7 @@ int ifpc_export(const ifpc_state_t *st, const ifpc_real *pose, ifpc_handover_t *
 int ifpc_import(ifpc_state_t *st, const ifpc_handover_t *h)
 {
     ifpc_real zero[NJ];
-    int j, r;
+    int j;
     if (!st || !h)
         return IFPC_BAD_ARG;
     if (st->magic != IFPC_MAGIC)
@@ -1375,10 +1378,9 @@ int ifpc_import(ifpc_state_t *st, const ifpc_handover_t *h)
         return IFPC_BAD_ARG;
     if (NJ > IFPC_HANDOVER_NJ)
         return IFPC_BAD_MODEL;
-    if (!all_finite(NJ, h->theta_meas) || !all_finite(NJ, h->theta_ref) || !all_finite(NJ, h->dtheta_ref) ||
-        !all_finite(NJ, h->ddtheta_ref) || !all_finite(NJ, h->tau) || !all_finite(NT, h->h_prev) ||
-        !all_finite(NT, h->int_h) || !all_finite(NT, h->iii_err))
-        return IFPC_BAD_INPUT;
+#define CHECK_FINITE(name, n) if (!all_finite(n, h->name)) return IFPC_BAD_INPUT;
+    HANDOVER_ARRAYS(CHECK_FINITE)
+#undef CHECK_FINITE
     for (j = 0; j < NJ; ++j) {
         if (h->theta_meas[j] < theta_min[j] - IFPC_LIMIT_TOL || h->theta_meas[j] > theta_max[j] + IFPC_LIMIT_TOL)
             return IFPC_OUT_OF_LIMITS;
@@ -1387,18 +1389,9 @@ int ifpc_import(ifpc_state_t *st, const ifpc_handover_t *h)
     /* this model's terms at the handed-over measurement (st->terms is scratch: the memory is not touched yet) */
     if (IFPC_TERMS(h->theta_meas, zero, &st->terms) != 0 || !all_finite(3, st->terms.com))
         return IFPC_NUMERIC;
-    for (j = 0; j < NJ; ++j) {
-        st->theta_meas[j] = h->theta_meas[j];
-        st->theta_ref[j] = h->theta_ref[j];
-        st->dtheta_ref[j] = h->dtheta_ref[j];
-        st->ddtheta_ref[j] = h->ddtheta_ref[j];
-        st->tau[j] = h->tau[j];
-    }
-    for (r = 0; r < NT; ++r) {
-        st->h_prev[r] = h->h_prev[r];
-        st->int_h[r] = h->int_h[r];
-        st->iii_err[r] = h->iii_err[r];
-    }
+#define FROM_HANDOVER(name, n) copy_n(n, h->name, st->name);
+    HANDOVER_ARRAYS(FROM_HANDOVER)
+#undef FROM_HANDOVER
     for (j = 0; j < 16; ++j)
         st->foot_contact[j] = (j % 5 == 0) ? IFPC_C(1.0) : IFPC_C(0.0);
 #if NE > 0

@@ -410,7 +410,7 @@ typedef struct {
     ifpc_real work[2 * IFPC_SOLVE_MAX * IFPC_SOLVE_MAX + 4 * IFPC_SOLVE_MAX]; /* ifpc_la_solve_damped scratch */
     ifpc_real chol[IFPC_NJ * IFPC_NJ];   /* factor M = L^T D L of the metric of a redundant group, row k (stride NJ): L over the depth ancestors of local joint k, then 1 / D_k */
     int iwork[IFPC_SOLVE_MAX];           /* ifpc_la_solve_damped integer scratch */
-    ifpc_real lv[4 * IFPC_NJ];           /* a group's local vectors: null-space target, column scales, the correction, D^-1/2 */
+    ifpc_real lv[4 * IFPC_NJ];           /* a group's local vectors: null-space target, column scales, the correction, D^-1 */
     ifpc_real cm[IFPC_NT * IFPC_NJ];     /* closure matrix of the second foot (double support) */
 } ifpc_state_t;
 
