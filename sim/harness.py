@@ -379,7 +379,7 @@ class Harness:
             sites = [w.support.site] + [f.site for f in w.feet] + [f.ft_site for f in w.feet] + frame_sites
             plan = self.__dict__["_site_plan_cache"] = {
                 "frames_of": self.frames, "sites": np.array(sites, dtype=np.intp),
-                "feet": list(range(1, 1 + nf)), "feet_named": [(f.name, 1 + k) for k, f in enumerate(w.feet)],
+                "feet_named": [(f.name, 1 + k) for k, f in enumerate(w.feet)],
                 "ft": slice(1 + nf, 1 + 2 * nf),
                 "frames": slice(1 + 2 * nf, 1 + 2 * nf + len(frame_sites)),
                 "ft_index": measure._ft_index(w, w.feet) if nf else None}

@@ -43,12 +43,6 @@ def _moved(f, t_about_p, p, ref):
     return t_about_p + cross3(p - ref, f)
 
 
-def cross_rows(a, b) -> np.ndarray:
-    """Row-wise a x b of (..., 3) arrays (broadcasting): the same products and differences as :func:`cross3`."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
 def _sole_geoms(world) -> dict:
     """Foot index (in world.feet) of each sole geom id, cached on the world."""
     cached = world.__dict__.get("_ifpc_sole_geoms")
@@ -212,17 +206,13 @@ def ft_wrench(world, point=None, feet=None) -> np.ndarray:
         return np.zeros(6)
     ref = d.site_xpos[world.support.site] if point is None else np.asarray(point, dtype=float)
     idx = _ft_index(world, feet)
-    return _ft_sum(world, idx, d.site_xmat[idx["site"]].reshape(-1, 3, 3), d.site_xpos[idx["site"]].tolist(),
-                   ref.tolist())
-
-
-def _ft_sum(world, idx, R, p, ref) -> np.ndarray:
-    """ft_wrench from the F/T sites' orientations R (nf, 3, 3), positions p and the point ref (lists)."""
-    return np.array(_ft_acc(world, idx, R, p, ref))
+    return np.array(_ft_acc(world, idx, d.site_xmat[idx["site"]].reshape(-1, 3, 3), d.site_xpos[idx["site"]].tolist(),
+                            ref.tolist()))
 
 
 def _ft_acc(world, idx, R, p, ref) -> list:
-    """_ft_sum as a list of 6 floats."""
+    """ft_wrench as a list of 6 floats, from the F/T sites' orientations R (nf, 3, 3), positions p and the point
+    ref (lists)."""
     a = views(world)
     sens = a.sensordata
     # R f and R t of every foot in one stacked product: (2, nf) products (3, 3) @ (3, 1), as R @ each alone
@@ -263,15 +253,11 @@ def _ft_index(world, feet) -> dict:
 def zmp(wrench, min_fz: float = 1e-6) -> np.ndarray:
     """ZMP (x, y) relative to the wrench's reference point: x = -ty/fz, y = tx/fz (eq. 6; NaN without
     contact, f_z <= min_fz)."""
-    w = np.asarray(wrench, dtype=float)
-    fz = w[2]
-    if fz <= min_fz:
-        return np.array([np.nan, np.nan])
-    return np.array([-w[4] / fz, w[3] / fz])  # ifpc.conventions.zmp_from_wrench of one wrench
+    return _zmp_of(np.asarray(wrench, dtype=float), min_fz)
 
 
 def _zmp_of(w, min_fz: float = 1e-6) -> np.ndarray:
-    """zmp of a wrench given as a sequence of floats (the same divisions)."""
+    """zmp of a wrench given as an array or a sequence of floats (ifpc.conventions.zmp_from_wrench of one wrench)."""
     fz = w[2]
     if fz <= min_fz:
         return np.array([np.nan, np.nan])

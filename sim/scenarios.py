@@ -396,36 +396,9 @@ def _ref_row(ref, Q, planar):
     return row
 
 
-def _extremity_rows(row, ref, s, spec, planar):
-    axes = ("x", "z") if planar else ("x", "y", "z")
-    idx = {"x": 0, "y": 1, "z": 2}
-    for k, h in enumerate(spec.hands):
-        e = ref.extremities.get(h)
-        if e is None or h not in s.frames_B:
-            continue
-        pref = "hand" if len(spec.hands) == 1 else h
-        T = s.frames_B[h]
-        for a in axes:
-            row[f"{pref}_{a}_ref"] = e.pos[idx[a]]
-            row[f"{pref}_{a}"] = T[idx[a], 3]
-        row[f"{pref}_vz_ref"] = e.vel[2]
-        row[f"{pref}_vz"] = s.vel_B[h][2]
-        if k == 0 and pref != "hand":  # the generic hand_* columns follow the first hand
-            for a in axes:
-                row[f"hand_{a}_ref"] = row[f"{pref}_{a}_ref"]
-                row[f"hand_{a}"] = row[f"{pref}_{a}"]
-    if spec.swing and spec.swing in ref.extremities and spec.swing in s.frames_S:
-        e = ref.extremities[spec.swing]
-        T = s.frames_S[spec.swing] if e.frame == "S" else s.frames_B[spec.swing]
-        for a in ("x", "y", "z"):
-            row[f"{spec.swing}_{a}_ref"] = e.pos[idx[a]]
-            row[f"{spec.swing}_{a}"] = T[idx[a], 3]
-        row[f"{spec.swing}_err"] = float(np.linalg.norm(T[:3, 3] - e.pos))
-
-
 class _ExtremityColumns:
-    """_extremity_rows with its column names made once: ``self(row, ref, s)`` adds the same columns, in the same
-    order, with the same values."""
+    """The hands' and the swing foot's columns of a tick (reference and measured position, hand vz, swing error),
+    their names made once: ``self(row, ref, s)`` adds them to ``row``."""
 
     def __init__(self, spec, planar):
         axes = ("x", "z") if planar else ("x", "y", "z")

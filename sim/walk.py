@@ -113,7 +113,7 @@ class _WalkPolicy:
         self.segments = _segments(plan)
         self.k = -1
         self.origin = 0.0           # when the current segment started (its Scenario's t = 0)
-        self.refs, self.T_WS = None, np.eye(4)
+        self.refs, self.T_WS, self.T_SW = None, np.eye(4), np.eye(4)   # T_SW: _inv(T_WS)
         self.last = None
         self.prev_twist = None
         self.first_error = None
@@ -134,7 +134,8 @@ class _WalkPolicy:
         Rt, pt = T[:3, :3].T, -T[:3, :3].T @ T[:3, 3]
         theta = self.last.theta_ref if self.last is not None else s.state.theta
         Ro, po = s.feet[self._foot(other).name]
-        other_pose = _inv(T) @ _flat(Ro, po)   # the other foot, on the ground, in S_k
+        self.T_SW = _inv(T)
+        other_pose = self.T_SW @ _flat(Ro, po)   # the other foot, on the ground, in S_k
         # its reference: where it is (a constraint must not pull a foot on the ground), then, from its lift-off,
         # the plan's swing to the next footprint (the offset blended out over the step)
         swing = Moved(self.plan.feet[other], t, Rt, pt)
@@ -182,7 +183,7 @@ class _WalkPolicy:
             self._start(self.k + 1, t, s)
         side = self.sides[self.segments[self.k].foot]
         st = s.state
-        T_SW = _inv(self.T_WS)
+        T_SW = self.T_SW
         base = T_SW @ st.base_pose
         twist = np.concatenate([T_SW[:3, :3] @ st.base_twist[:3], T_SW[:3, :3] @ st.base_twist[3:]])
         # the base acceleration, for the swing foot's S-frame reference: the measured twist differenced over a tick

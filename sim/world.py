@@ -345,11 +345,12 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     spec.worldbody.add_light(pos=[0, -1.5, 3.0], dir=[0, 0.4, -1])
 
     h = options.sole_thickness / 2
-    foot_specs = []
+    foot_specs, held = [], []  # held: (frame, offset) of each sole frame, for the servo inertias
     for k, frame in enumerate(feet_frames):
         body, pos, R = _resolve_frame(spec, frame)
         # the sole frame: the support frame with support_offset, another foot's frame with its extremity's offset
         offset = config.support_offset if k == 0 else next((e.offset for e in config.extremities if e.frame == frame), (0, 0, 0))
+        held.append((frame, offset))
         pos = pos + R @ np.asarray(offset, dtype=float)
         sole = config.sole if k == 0 else (config.second_sole or config.sole.mirrored())
         short = "support" if k == 0 else f"foot{k}"
@@ -405,10 +406,8 @@ def build_world(config, joint_names, *, options: WorldOptions | None = None,
     theta0 = np.asarray(posture if posture is not None
                         else [config.posture.get(n, 0.0) for n in joint_names], dtype=float)
     inertia_model = build_inertia_model(config.model_path)
-    held = [(config.support_frame, config.support_offset)]
-    if options.servo_inertia == "feet":  # a walk: every foot supports in turn
-        held += [(f, next((e.offset for e in config.extremities if e.frame == f), (0.0, 0.0, 0.0)))
-                 for f in feet_frames[1:]]
+    if options.servo_inertia != "feet":  # "feet", a walk: every foot supports in turn
+        held = held[:1]
     d11 = np.max([np.diag(mujoco_terms(config.model_path, joint_names=joint_names, locked=locked, support_frame=f,
                                        support_offset=np.asarray(o, dtype=float), theta=theta0,
                                        model=inertia_model)["mass_matrix"]) for f, o in held], axis=0)
