@@ -73,9 +73,9 @@ def build(folder: Path, cc: str, opt: str, runtime: Path = RUNTIME_C, extra: tup
              f"-DIFPC_PREFIX={name}", f"-DIFPC_PREFIX_UC={name.upper()}", *extra]
     key = content_key(sources + headers, compiler=cc, flags=flags)
     incs = [f"-I{folder / 'include'}", f"-I{runtime}"]
-    fn = terms_function(folder, cc, runtime, extra)
 
     def make(tmp: Path) -> None:
+        fn = terms_function(folder, cc, runtime, extra)  # fixed by the key's files and flags: asked on a cache miss only
         objs = []
         for src in sources:
             obj = tmp / (src.stem + ".o")
@@ -145,13 +145,13 @@ def main(argv=None) -> int:
     extra = tuple(f"-D{d}" for d in args.define)
     runtime = args.runtime.resolve()
     exe = build(folder, args.cc, args.opt, runtime, extra=extra)
+    fn = terms_function(folder, args.cc, runtime, extra)
     print(f"{args.cc} {args.opt}{' ' + ' '.join(extra) if extra else ''}{' (plain metric)' if args.plain_metric else ''}"
-          f"; model terms: {terms_function(folder, args.cc, runtime, extra)}")
+          f"; model terms: {fn}")
     builds = {"current": exe}
     if args.baseline:
         builds["baseline"] = build(folder, args.cc, args.opt, args.baseline.resolve(), extra)
     if args.callgrind:
-        fn = terms_function(folder, args.cc, runtime, extra)
         cg = {label: callgrind(e, min(args.ticks, 2000), args.plain_metric, name, fn) for label, e in builds.items()}
         for label, c in cg.items():
             print(f"{label:9s} callgrind Ir/tick: full tick {c['tick_full']:9.0f}   control law alone {c['tick_law']:9.0f}"

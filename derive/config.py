@@ -15,8 +15,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..conventions import Sole
-from ..manifest import Manifest, ManifestError
-from ..manifest import SECOND_SUFFIX
+from ..manifest import SECOND_SUFFIX, Manifest, ManifestError
 
 ERD_PREFIX = "example-robot-data:"
 _C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")

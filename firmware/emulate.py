@@ -822,11 +822,6 @@ def is_terms(fn: str, name: str) -> bool:
     return re.fullmatch(rf"{re.escape(name)}_terms(_angle)?(_part\d+)?", fn) is not None
 
 
-def terms_cycles(t: TickRun, name: str) -> int:
-    """Cycles of the tick spent in the generated model terms (is_terms)."""
-    return sum(v["cycles"] for fn, v in t.functions.items() if is_terms(fn, name))
-
-
 def helper_share(t: TickRun, name: str) -> dict:
     """Instructions and cycles of the tick in the generated terms, libm, software-double and other helpers."""
     groups = {"terms": 0, "libm": 0, "soft-double": 0, "other helpers": 0, "runtime": 0}
@@ -873,7 +868,7 @@ def markdown(results: list[Result]) -> str:
             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         for t in r.ticks:
-            terms = terms_cycles(t, r.name)
+            terms = helper_share(t, r.name)["terms"]["cycles"]
             rows.append(f"| {r.robot} | {r.real} | {t.label} | {t.instructions:,} | {t.cycles:,} "
                         f"({t.cycles_low:,} - {t.cycles_high:,}) | {terms:,} ({100 * terms / t.cycles:.0f} %) "
                         f"| {t.us(168):,.0f} | {t.us(480):,.0f} | "

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import ifpc.runtime
 from ifpc import bundled
-from ifpc.manifest import Manifest
+from ifpc.manifest import SECOND_SUFFIX, Manifest
 from ifpc.runtime.build import BuildError, run
 
 from . import elf
@@ -60,12 +60,14 @@ class Build:
         return not self.violations
 
 
-def float_folder(robot: str, build_dir: Path) -> Path:
-    """The bundled robot's folder derived again with --real float into the build folder (rewritten only if stale)."""
+def float_folder(robot: str, build_dir: Path, support: str = "first") -> Path:
+    """The bundled robot's folder (support "second": its folder rooted at the second foot, <robot>_second)
+    derived again with --real float into the build folder (rewritten only if stale)."""
     from ifpc.derive.codegen import diff_folder, write_folder
     from ifpc.derive.pipeline import derive
 
-    res = derive(bundled.config_path(robot), out=build_dir / f"{robot}-float" / robot, real="float")
+    name = robot + (SECOND_SUFFIX if support == "second" else "")
+    res = derive(bundled.config_path(robot), out=build_dir / f"{name}-float" / name, real="float", support=support)
     if diff_folder(res.files, res.dest):
         write_folder(res.files, res.dest)
     return res.dest
@@ -80,16 +82,9 @@ def folder_of(spec: str, real: str, build_dir: Path) -> Path:
         if not path.exists():
             path = bundled.data_root() / "generated" / str(spec)
         return path
-    if str(spec).endswith("_second") and str(spec)[: -len("_second")] in robots():
-        from ifpc.derive.codegen import diff_folder, write_folder
-        from ifpc.derive.pipeline import derive
-
-        base = str(spec)[: -len("_second")]
-        res = derive(bundled.config_path(base), out=build_dir / f"{spec}-float" / str(spec), real="float",
-                     support="second")
-        if diff_folder(res.files, res.dest):
-            write_folder(res.files, res.dest)
-        return res.dest
+    base = str(spec).removesuffix(SECOND_SUFFIX)
+    if base != str(spec) and base in robots():
+        return float_folder(base, build_dir, support="second")
     return float_folder(spec, build_dir)
 
 
@@ -253,7 +248,7 @@ def build_pair(specs: tuple[str, str], real: str, build_dir: Path, jobs: int | N
     sizes = {sy.name: sy.size for sy in syms}
     b.structs = {k: sizes.get(f"fw_{k}", 0) for k in ("state_a", "state_b", "gains_a", "gains_b", "ref_a", "ref_b", "out_a",
                                                       "out_b", "handover")}
-    entries = [f"{i.name}_{e}" for i in insts for e in ("terms", *PAIR_ENTRIES)]
+    entries = {f"{i.name}_{e}": f"{i.name}_{e}" for i in insts for e in ("terms", *PAIR_ENTRIES)}
     stack = stack_report(image, rules.su, rules.graph, rules.defined, entries,
                          generated_functions(a) | generated_functions(s))
     worst = max((f"{i.name}_ifpc_tick" for i in insts), key=lambda e: stack[e]["with_library"])

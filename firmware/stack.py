@@ -137,11 +137,10 @@ def worst_stack(entry: str, frames: dict[str, int], graph: dict[str, set[str]]) 
 
 
 def stack_report(elf: Path, su: dict[str, tuple[int, str]], graph: dict[str, set[str]], defined: set[str],
-                 entries, generated) -> dict:
+                 entries: dict[str, str], generated) -> dict:
     """Worst stack from each entry of a linked image: -fstack-usage frames for our functions (graph
     and defined: our objects' call graph and functions), disassembly estimates for the library's.
-    entries: the entry functions, or {report key: function}; generated: the functions of the
-    generated objects.
+    entries: {report key: entry function}; generated: the functions of the generated objects.
 
     Keys: max_frame_generated (largest frame of a generated function); per entry {own, own_path,
     with_library, path}; library_cycle (if the library's call graph has one); estimator (the
@@ -157,7 +156,7 @@ def stack_report(elf: Path, su: dict[str, tuple[int, str]], graph: dict[str, set
     generated = set(generated)
     out: dict = {"max_frame_generated": max(s for f, (s, _) in su.items() if f in generated)}
     own_frames = {f: s for f, (s, _) in su.items()}
-    for key, e in (entries.items() if isinstance(entries, dict) else ((e, e) for e in entries)):
+    for key, e in entries.items():
         own, own_path = worst_stack(e, own_frames, graph)
         tot, path = worst_stack(e, frames, full_graph)
         out[key] = {"own": own, "own_path": own_path, "with_library": tot, "path": path}

@@ -154,30 +154,34 @@ def check_pinocchio(model, config: RobotConfig, states: int, seed: int, tol: flo
     rng = np.random.default_rng(seed)
     for _ in range(states):
         th, dth, ddth = ref.random_state(rng)
-        rep.add("com", model.com(th), ref.com(th))
-        rep.add("momentum", model.momentum(th, dth), ref.momentum(th, dth))
-        rep.add("d21", model.d21(th), ref.d21(th))
-        rep.add("vc2", model.vc2(th, dth), ref.vc2(th, dth))
-        rep.add("g2", model.g2(th), ref.g2(th))
-        q_rf_ref = ref.d21(th) @ ddth + ref.vc2(th, dth) + ref.g2(th)
+        # Pinocchio's terms at this state, by `<prefix>_terms_t` field name (check_terms_angle reads them too)
+        r = {"com": ref.com(th), "momentum": ref.momentum(th, dth), "d21": ref.d21(th), "vc2": ref.vc2(th, dth),
+             "g2": ref.g2(th), "mass_matrix": ref.mass_matrix(th)}
+        r["base_pose"], r["base_jac"] = ref.base_pose(th)
+        r_ext = {name: ref.extremity(name, th, dth) for name in model.extremity_names}
+        rep.add("com", model.com(th), r["com"])
+        rep.add("momentum", model.momentum(th, dth), r["momentum"])
+        rep.add("d21", model.d21(th), r["d21"])
+        rep.add("vc2", model.vc2(th, dth), r["vc2"])
+        rep.add("g2", model.g2(th), r["g2"])
+        q_rf_ref = r["d21"] @ ddth + r["vc2"] + r["g2"]
         rep.add("Q_RF = D21 ddth + vC2 + g2", model.d21(th) @ ddth + model.vc2(th, dth) + model.g2(th), q_rf_ref)
-        rep.add("mass_matrix", model.mass_matrix(th), ref.mass_matrix(th))
+        rep.add("mass_matrix", model.mass_matrix(th), r["mass_matrix"])
         rep.add("bias", model.bias(th, dth), ref.bias(th, dth))
         rep.add("gravity", model.gravity(th), ref.gravity(th))
         pose, jac = model.base_pose(th)
-        rpose, rjac = ref.base_pose(th)
-        rep.add("base_pose", pose, rpose)
-        rep.add("base_pose.jac", jac, rjac)
+        rep.add("base_pose", pose, r["base_pose"])
+        rep.add("base_pose.jac", jac, r["base_jac"])
         for name in model.extremity_names:
             ours = model.extremity(name, th, dth)
-            rp, rj, ra, rjoints = ref.extremity(name, th, dth)
+            rp, rj, ra, rjoints = r_ext[name]
             if list(ours.joints) != list(rjoints):
                 rep.problems.append(f"extremity {name}: chain joints {ours.joints} != Pinocchio {list(rjoints)}")
             rep.add(f"extremity.{name}.pose", ours.pose, rp)
             rep.add(f"extremity.{name}.jac", ours.jac, rj)
             rep.add(f"extremity.{name}.jdot_dtheta", ours.jdot_dtheta, ra)
         if _has_terms_angle(model):
-            check_terms_angle(model, ref, th, dth, rep)
+            check_terms_angle(model, th, dth, r, r_ext, rep)
         if progress:
             progress()
     return rep
@@ -197,15 +201,15 @@ def terms_struct(model, flat) -> dict[str, np.ndarray]:
     return out
 
 
-def check_terms_angle(model, ref: PinocchioReference, th, dth, rep: Report) -> None:
-    """`<prefix>_terms_angle` at one state: every field it writes against Pinocchio (as the term functions are)
+def check_terms_angle(model, th, dth, r: dict[str, np.ndarray], r_ext: dict[str, tuple], rep: Report) -> None:
+    """`<prefix>_terms_angle` at one state: every field it writes against Pinocchio (as the term functions are;
+    r: Pinocchio's terms at (th, dth) by field name, r_ext: PinocchioReference.extremity of each extremity)
     and against `<prefix>_terms` (the same expressions, equal to the last bit: reported as the largest
     difference, "terms_angle = terms"); what it leaves 0 (bias, gravity, D11 in the rows and columns of the
     support chain S -> B, the joints that move B) must be exactly 0."""
     angle = terms_struct(model, model.call("terms_angle", th, dth)[0])
     full = model.terms(th, dth)
-    rpose, rjac = ref.base_pose(th)
-    support = np.flatnonzero(np.any(rjac != 0.0, axis=0))
+    support = np.flatnonzero(np.any(r["base_jac"] != 0.0, axis=0))
     keep = np.setdiff1d(np.arange(model.nj), support)
     mm = angle["mass_matrix"]
     zero = [f"{k}" for k in ("bias", "gravity") if np.any(angle[k] != 0.0)]
@@ -213,14 +217,12 @@ def check_terms_angle(model, ref: PinocchioReference, th, dth, rep: Report) -> N
         zero.append("mass_matrix rows / columns of the support chain")
     if zero:
         rep.problems.append(f"terms_angle: not 0 where documented: {', '.join(zero)}")
-    written = {"com": ref.com(th), "momentum": ref.momentum(th, dth), "d21": ref.d21(th), "vc2": ref.vc2(th, dth),
-               "g2": ref.g2(th), "base_pose": rpose, "base_jac": rjac}
-    for name, r in written.items():
-        rep.add(f"terms_angle.{name}", angle[name], r)
-    rep.add("terms_angle.mass_matrix", mm[np.ix_(keep, keep)], ref.mass_matrix(th)[np.ix_(keep, keep)])
+    for name in ("com", "momentum", "d21", "vc2", "g2", "base_pose", "base_jac"):
+        rep.add(f"terms_angle.{name}", angle[name], r[name])
+    rep.add("terms_angle.mass_matrix", mm[np.ix_(keep, keep)], r["mass_matrix"][np.ix_(keep, keep)])
     nt = model.nt
     for e, name in enumerate(model.extremity_names):
-        rp, rj, ra, rjoints = ref.extremity(name, th, dth)
+        rp, rj, ra, rjoints = r_ext[name]
         wide = np.zeros((nt, model.nj))
         wide[:, list(rjoints)] = rj
         rep.add("terms_angle.ext_pose", angle["ext_pose"][4 * e:4 * e + 4], rp)

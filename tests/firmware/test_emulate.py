@@ -92,7 +92,7 @@ def test_float_tick_runs_single_precision_and_fits_the_period(robot, runs):
         assert not [f for f in t.functions if E.soft_double(f) or f in ("sin", "cos", "sqrt", "atan2")], sorted(t.functions)
         assert f"{r.name}_terms" in t.functions and f"{r.name}_ifpc_tick" in t.functions   # the runtime's names carry the prefix
         # the terms' share counts every part of the generated function (derive/emit.py splits long ones)
-        assert E.terms_cycles(t, r.name) >= t.functions[f"{r.name}_terms"]["cycles"] > 0
+        assert E.helper_share(t, r.name)["terms"]["cycles"] >= t.functions[f"{r.name}_terms"]["cycles"] > 0
         assert t.cycles_low <= t.cycles <= t.cycles_high
         assert 0 < t.stack < E.STACK_SIZE
         # the float tick, every solve damped included, takes under half of a 5 ms period at 168 MHz
