@@ -1,6 +1,7 @@
 """The package list: the Python packages, plus every folder of the data trees (templates, the C
-runtime, the bundled robots, their generated folders and the scenario files) so that each ships as package data and a
-new bundled robot needs no edit here. Everything else is in pyproject.toml."""
+runtime, the simulator's C measurement, the bundled robots, their generated folders and the scenario files)
+so that each ships as package data and a new bundled robot needs no edit here. Everything else is in
+pyproject.toml."""
 
 from pathlib import Path
 
@@ -8,7 +9,7 @@ from setuptools import setup
 
 ROOT = Path(__file__).resolve().parent
 CODE = ("ifpc", "ifpc.derive", "ifpc.derive.algorithms", "ifpc.derive.sympy_backend", "ifpc.runtime", "ifpc.sim", "ifpc.verify")
-DATA = {"ifpc.templates": "templates", "ifpc.runtime.c": "runtime/c", "ifpc.robots": "robots", "ifpc.generated": "generated",
+DATA = {"ifpc.templates": "templates", "ifpc.runtime.c": "runtime/c", "ifpc.sim.c": "sim/c", "ifpc.robots": "robots", "ifpc.generated": "generated",
         "ifpc.scenarios": "scenarios"}
 
 

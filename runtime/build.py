@@ -132,9 +132,10 @@ def parallel(fn: Callable[[T], R], items: Iterable[T], jobs: int | None = None) 
 
 # -- host shared libraries --------------------------------------------------------------------------
 
-def build_shared(sources: list[Path], include_dirs: list[Path], name: str, key: str, extra: Sequence[str] = ()) -> Path:
-    """Compile sources (in parallel, host compiler, CFLAGS + extra) and link `lib<name>.so` in the
-    cache entry `<name>-<key>`, once per key; returns the library's path."""
+def build_shared(sources: list[Path], include_dirs: list[Path], name: str, key: str, extra: Sequence[str] = (),
+                 link: Sequence[str] = ()) -> Path:
+    """Compile sources (in parallel, host compiler, CFLAGS + extra) and link `lib<name>.so` (with the flags
+    link) in the cache entry `<name>-<key>`, once per key; returns the library's path."""
     lib = f"lib{name}.so"
     incs = [f"-I{d}" for d in include_dirs]
     cc = compiler()
@@ -143,7 +144,7 @@ def build_shared(sources: list[Path], include_dirs: list[Path], name: str, key: 
         objs = [tmp / f"{i:03d}_{Path(src).stem}.o" for i, src in enumerate(sources)]
         parallel(lambda so: run([cc, *CFLAGS, *extra, *incs, "-c", str(so[0]), "-o", str(so[1])], Path(so[0]).name),
                  zip(sources, objs))
-        run([cc, "-shared", *map(str, objs), "-o", str(tmp / lib), "-lm"], name)
+        run([cc, "-shared", *map(str, objs), "-o", str(tmp / lib), *link, "-lm"], name)
         for o in objs:
             o.unlink()
 

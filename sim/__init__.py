@@ -5,6 +5,7 @@
 * :mod:`ifpc.sim.mjcheck` - MuJoCo's mass, CoM, D11 and momentum with the support foot held;
 * :mod:`ifpc.sim.world` - floor, box soles, servos (position actuators + armature), F/T sensors;
 * :mod:`ifpc.sim.measure` - contact and F/T wrenches at RF, ZMP, measured state;
+* :mod:`ifpc.sim.native` - the measurement of a tick in C (``sim/c/ifpc_sim.c``, built against the mujoco wheel);
 * :mod:`ifpc.sim.harness` - the 5 ms control loop with servo interpolation, logging;
 * :mod:`ifpc.sim.scenarios` - ``paper`` and ``talos-one-foot`` closed loop (``ifpc sim``);
 * :mod:`ifpc.sim.metrics`, :mod:`ifpc.sim.report`, :mod:`ifpc.sim.video` - outputs.

@@ -83,7 +83,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ifpc.sim import measure
+from ifpc.sim import measure, native
 from ifpc.sim.world import FrameError, World
 
 __all__ = ["Harness", "Sample", "Command", "Log", "posture_hold"]
@@ -218,8 +218,6 @@ def _finite(x: np.ndarray) -> bool:
 
 
 _ZEROS: dict = {}
-_EYE4 = np.eye(4)
-_EYE4.flags.writeable = False
 
 
 def _frame_id(model, name):
@@ -270,7 +268,7 @@ class Harness:
         self._accel_sd = None       # _plan_accel: (smoothstep, its derivative) at the period's step times, (2, k, 1)
         self._adv_views = None      # advance: (model, data, the servos' actuator_delay and ctrl views)
         self._sensor_skip = None    # (model, whether its sensors may skip a period's first steps, model.opt)
-        self._frame_T0 = None       # sample: (frames, 4, 4) zeros with T[:, 3, 3] = 1, copied for the frames' poses
+        self._native_plan = None    # sample: (frames, its ifpc.sim.native plan, the feet's and frames' names)
         self._history = None if self.torque or not ctrl_history else _CtrlHistory.of(world, self.substeps)
         act = [int(a) for a in np.asarray(world.theta_act).ravel()]
         self._act_slice = (slice(act[0], act[0] + len(act)) if act and act == list(range(act[0], act[0] + len(act)))
@@ -301,111 +299,40 @@ class Harness:
         return float(self.world.data.time)
 
     def sample(self) -> Sample:
-        w, m, d = self.world, self.world.model, self.world.data
-        st = measure.state(w)
-        plan = self._site_plan
-        # every site the sample reads, in one gather: the support site, the feet's sole sites, their F/T sites,
-        # the frames' sites (fresh arrays: the sample's poses are views of them)
-        a = measure.views(w)
-        X = a.site_xpos[plan["sites"]]
-        M = a.site_xmat[plan["sites"]].reshape(-1, 3, 3)
-        rf = X[0]
-        foot_w, wrench_l = measure._contact_wrenches(w, rf)   # and their sum, sum(foot_w.values(), zeros(6))
-        ft = plan["ft"]
-        wrench_ft_l = measure._ft_acc(w, plan["ft_index"], M[ft], X[ft].tolist(), rf.tolist()) if w.feet else [0.0] * 6
-        R_s = M[0]
-        feet = {name: (M[j], X[j]) for name, j in plan["feet_named"]}
-        TB = st.base_pose
-        RB = TB[:3, :3]
-        RBT = RB.T
-        TBinv = _EYE4.copy()
-        TBinv[:3, :3] = RBT
-        TBinv[:3, 3] = -RBT @ TB[:3, 3]
+        """What the sensors read now: one call of the C measurement (:mod:`ifpc.sim.native`), the sample's arrays
+        views of its fresh output."""
+        w, d = self.world, self.world.data
+        p = self._native_plan
+        if p is None or p[0] is not self.frames or p[1].model is not w.model:
+            p = self._native_plan = (self.frames, native.plan(w, self.frames), [f.name for f in w.feet], list(self.frames))
+        plan, feet_names, frame_names = p[1], p[2], p[3]
+        out = native.sample(w, plan)
+        st = measure.state_of(plan, out)
+        h = plan.head
+        rf = out[h["rf"]]
+        R_s = out[h["support_R"]].reshape(3, 3)
+        wrench, wrench_ft = out[h["wrench"]], out[h["wrench_ft"]]
+        foot_w, feet = {}, {}
+        for k, name in enumerate(feet_names):
+            foot_w[name] = plan.foot(out, k, "wrench")
+            feet[name] = (plan.foot(out, k, "R").reshape(3, 3), plan.foot(out, k, "p"))
         frames_B, frames_S, vel_B = {}, {}, {}
-        if self.frames:
-            names, kinds, ids, bodies, sites = self._frame_index
-            k = len(names)
-            T0 = self._frame_T0
-            if T0 is None or T0.shape[0] != k:
-                T0 = self._frame_T0 = np.zeros((k, 4, 4))
-                T0[:, 3, 3] = 1.0
-            T = T0.copy()  # rows 0-2 all overwritten below
-            rows, objs = bodies
-            if rows is not None:  # rows of T (or all of them: slice(None)), the bodies' ids (or a slice of them)
-                T[rows, :3, :3] = a.xmat[objs].reshape(-1, 3, 3)
-                T[rows, :3, 3] = a.xpos[objs]
-            rows = sites[0]
-            if rows is not None:  # the sites' rows of X and M
-                T[rows, :3, :3] = M[plan["frames"]]
-                T[rows, :3, 3] = X[plan["frames"]]
-            TinB = np.matmul(TBinv, T)
-            buf = np.zeros((k, 6))
-            for j in range(k):  # (rot, lin) at the frame origin, world axes
-                mujoco.mj_objectVelocity(m, d, kinds[j], ids[j], buf[j], 0)
-            bvx, bvy, bvz, bwx, bwy, bwz = st.base_twist.tolist()  # (lin, ang) at B's origin, S axes
-            ox, oy, oz = TB[:3, 3].tolist()
-            rel = []
-            for (rx, ry, rz, vx, vy, vz), (px, py, pz) in zip(buf.tolist(), T[:, :3, 3].tolist()):
-                ax, ay, az = px - ox, py - oy, pz - oz
-                # v - v_B - w_B x (p - o_B), and the angular velocity relative to B
-                rel.append(([vx - bvx - (bwy * az - bwz * ay)], [vy - bvy - (bwz * ax - bwx * az)],
-                            [vz - bvz - (bwx * ay - bwy * ax)]))
-                rel.append(([rx - bwx], [ry - bwy], [rz - bwz]))
-            vel = np.matmul(RBT, np.array(rel)).reshape(k, 6)   # (2k, 3, 1) columns
-            for j, name in enumerate(names):
-                frames_S[name], frames_B[name], vel_B[name] = T[j], TinB[j], vel[j]
-        tilt, base_tilt = measure._tilts(float(R_s[2, 2]), float(TB[2, 2]))   # measure.tilt_deg of each
+        for k, name in enumerate(frame_names):
+            frames_S[name] = plan.frame(out, k, "T_S").reshape(4, 4)
+            frames_B[name] = plan.frame(out, k, "T_B").reshape(4, 4)
+            vel_B[name] = plan.frame(out, k, "vel_B")
+        tilt, base_tilt = measure._tilts(float(R_s[2, 2]), float(st.base_pose[2, 2]))   # measure.tilt_deg of each
         fell = bool(st.com[2] < self.fall_height * self.com0[2] or base_tilt > self.fall_tilt_deg)
         e = (rf - self.rf0)[:2]
         # Sample(t=..., ...) with every field set as __init__ sets them, without the keyword call
-        out = _new_object(Sample)
-        out.__dict__.update(
-            t=float(d.time), state=st, wrench=np.array(wrench_l), wrench_ft=np.array(wrench_ft_l),
-            foot_wrenches=foot_w, zmp=measure._zmp_of(wrench_l), zmp_ft=measure._zmp_of(wrench_ft_l), rf=rf,
-            support_R=R_s, tilt_deg=tilt,
-            slip=math.sqrt(e.dot(e)), feet=feet, frames_B=frames_B, frames_S=frames_S,  # np.linalg.norm
+        out_s = _new_object(Sample)
+        out_s.__dict__.update(
+            t=float(d.time), state=st, wrench=wrench, wrench_ft=wrench_ft, foot_wrenches=foot_w,
+            zmp=measure._zmp_of(wrench.tolist()), zmp_ft=measure._zmp_of(wrench_ft.tolist()), rf=rf, support_R=R_s,
+            tilt_deg=tilt, slip=math.sqrt(e.dot(e)), feet=feet, frames_B=frames_B, frames_S=frames_S,  # np.linalg.norm
             vel_B=vel_B, ncon=int(d.ncon), fell=fell,
             theta_servo=None if self._end is None else self._end[0].copy())
-        return out
-
-    @property
-    def _site_plan(self) -> dict:
-        """The sites sample() gathers (support, feet, F/T, frame sites) and where each role's rows are."""
-        plan = self.__dict__.get("_site_plan_cache")
-        if plan is None or plan["frames_of"] is not self.frames:
-            w = self.world
-            nf = len(w.feet)
-            frame_sites = [int(i) for k, i in self.frames.values() if k == mujoco.mjtObj.mjOBJ_SITE]
-            sites = [w.support.site] + [f.site for f in w.feet] + [f.ft_site for f in w.feet] + frame_sites
-            plan = self.__dict__["_site_plan_cache"] = {
-                "frames_of": self.frames, "sites": np.array(sites, dtype=np.intp),
-                "feet_named": [(f.name, 1 + k) for k, f in enumerate(w.feet)],
-                "ft": slice(1 + nf, 1 + 2 * nf),
-                "frames": slice(1 + 2 * nf, 1 + 2 * nf + len(frame_sites)),
-                "ft_index": measure._ft_index(w, w.feet) if nf else None}
-        return plan
-
-    @property
-    def _frame_index(self) -> tuple:
-        """(names, kinds, ids, (rows, body ids), (rows, site ids)) of ``frames``, for reading them all at once."""
-        cached = self.__dict__.get("_frame_index_cache")
-        if cached is None or cached[0] is not self.frames:
-            names = list(self.frames)
-            kinds = [k for k, _ in self.frames.values()]
-            ids = [int(i) for _, i in self.frames.values()]
-            sel = {}
-            for kind in (mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_SITE):
-                rows = [j for j, k in enumerate(kinds) if k == kind]
-                objs = [i for k, i in zip(kinds, ids) if k == kind]
-                if not rows:
-                    sel[kind] = (None, None)
-                    continue
-                rows = slice(None) if len(rows) == len(kinds) else np.array(rows, dtype=np.intp)
-                contiguous = objs == list(range(objs[0], objs[0] + len(objs)))
-                sel[kind] = (rows, slice(objs[0], objs[0] + len(objs)) if contiguous else np.array(objs, dtype=np.intp))
-            cached = self.__dict__["_frame_index_cache"] = (
-                self.frames, (names, kinds, ids, sel[mujoco.mjtObj.mjOBJ_BODY], sel[mujoco.mjtObj.mjOBJ_SITE]))
-        return cached[1]
+        return out_s
 
     # -- actuation --------------------------------------------------------------------
     def command(self, theta_ref, dtheta_ref=None) -> None:
@@ -699,7 +626,7 @@ class Harness:
                 if self.torque:
                     self.set_torque(cmd.tau)
                 self.advance()
-                if not _finite(measure.views(self.world).qpos):
+                if not _finite(self.world.data.qpos):
                     meta["fell"], meta["t_fall"], meta["stopped"] = True, t, "diverged"
                     break
                 if bar is not None:

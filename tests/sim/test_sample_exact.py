@@ -1,6 +1,7 @@
-"""The measurement's batched arithmetic (ifpc.sim.measure, Harness.sample) against the straightforward
-per-contact, per-foot and per-frame formulas it replaces: the same numbers to the bit, so the logs of a run
-do not depend on how the measurement is computed; and Log's row batching against a plain column append."""
+"""The C measurement (sim/c/ifpc_sim.c through ifpc.sim.measure and Harness.sample) against the straightforward
+per-contact, per-foot and per-frame formulas in numpy: the same numbers to the bit where both do the same
+operations in the same order, and within a few units in the last place of the vector's scale where numpy's
+BLAS sums a matrix product in its own order; and Log's row batching against a plain column append."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from ifpc import bundled
+from ifpc.conventions import G0
 from ifpc.derive.config import load_config
 from ifpc.runtime import load
 from ifpc.sim import measure
@@ -78,11 +80,32 @@ def contact_wrenches_loop(world, point):
     return out
 
 
+def foot_ft_wrench(world, foot, point):
+    """One foot's ground wrench from its ankle F/T sensor, about point: ground = -parent - gravity of the mass
+    below the sensor (standing foot), the parent's wrench rotated from the sensor site's axes."""
+    d = world.data
+    R = d.site_xmat[foot.ft_site].reshape(3, 3)
+    p = d.site_xpos[foot.ft_site]
+    f_par = R @ d.sensordata[foot.force_adr:foot.force_adr + 3]
+    t_par = R @ d.sensordata[foot.torque_adr:foot.torque_adr + 3]
+    c = d.subtree_com[foot.ft_body]
+    w_grav = np.array([0.0, 0.0, foot.subtree_mass * G0])  # minus the weight: m g e_z
+    f = -f_par + w_grav
+    t = -(t_par + _cross(p - point, f_par)) + _cross(c - point, w_grav)
+    return np.concatenate([f, t])
+
+
 def ft_wrench_loop(world, point):
     total = np.zeros(6)
     for f in world.feet:
-        total = total + measure.foot_ft_wrench(world, f, point)
+        total = total + foot_ft_wrench(world, f, point)
     return total
+
+
+def _ulps(a, b, n=4):
+    """a and b equal to n units in the last place of b's largest element (rounding of the same formula)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= n * np.spacing(np.max(np.abs(b)))))
 
 
 def _bits(a, b):
@@ -103,7 +126,7 @@ def test_contact_and_ft_wrenches_are_the_loops(name, cone):
         assert all(_bits(fast[k], slow[k]) for k in fast), (fast, slow)
         tangential |= any(np.any(w[:2] != 0.0) for w in fast.values())  # the contact frames' rotation exercised
         ncon.append(d.ncon)
-        assert _bits(measure.ft_wrench(world, rf), ft_wrench_loop(world, rf))
+        assert _ulps(measure.ft_wrench(world, rf), ft_wrench_loop(world, rf))
         h.run(h.sway, 0.005)  # a tick further
     assert tangential and min(ncon) > 0 and max(ncon) >= 4 * len(world.feet)
 
@@ -133,15 +156,15 @@ def test_sample_frames_are_the_per_frame_formulas():
             T[:3, :3] = xmat[i].reshape(3, 3)
             T[:3, 3] = xpos[i]
             mujoco.mj_objectVelocity(m, d, kind, i, buf, 0)
-            v_lin = buf[3:] - vb[:3] - measure.cross3(vb[3:], T[:3, 3] - TB[:3, 3])
+            v_lin = buf[3:] - vb[:3] - _cross(vb[3:], T[:3, 3] - TB[:3, 3])
             v_ang = buf[:3] - vb[3:]
-            assert _bits(s.frames_S[name], T) and _bits(s.frames_B[name], TBinv @ T)
-            assert _bits(s.vel_B[name], np.concatenate([TB[:3, :3].T @ v_lin, TB[:3, :3].T @ v_ang]))
+            assert _bits(s.frames_S[name], T) and _ulps(s.frames_B[name], TBinv @ T)
+            assert _ulps(s.vel_B[name][:3], TB[:3, :3].T @ v_lin) and _ulps(s.vel_B[name][3:], TB[:3, :3].T @ v_ang)
         assert kinds == {mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_SITE}
         assert np.any(s.vel_B["right_hand"] != 0.0)
         # the state's momentum and twist
         com, lin = st.com, world.mass * st.com_vel
-        assert _bits(st.momentum, np.concatenate([lin, measure.cross3(com, lin) + d.subtree_angmom[world.root_body]]))
+        assert _bits(st.momentum, np.concatenate([lin, _cross(com, lin) + d.subtree_angmom[world.root_body]]))
         assert measure.tilt_deg(s.support_R) == float(np.degrees(np.arccos(np.clip(s.support_R[2, 2], -1, 1))))
         assert s.tilt_deg == measure.tilt_deg(s.support_R)
         h.run(h.sway, 0.005)
