@@ -75,6 +75,10 @@ class Plan:
     nk: int
     addr: tuple                # (ip, dp) addresses for the C call (the arrays above keep them alive)
 
+    def __reduce__(self):  # a copy (pickled, deep-copied) has its own arrays: their addresses are taken again
+        return _plan, (self.model, self.ip, self.dp, self.size, self.head, self.foot_base, self.frame_base, self.nf,
+                       self.nk)
+
     def field(self, out: np.ndarray, name: str) -> np.ndarray:
         return out[self.head[name]]
 
@@ -118,9 +122,14 @@ def plan(world, frames: dict | None = None) -> Plan:
     lib_size = library().ifpc_sim_size(nj, len(feet), len(frames))
     if lib_size != size:
         raise RuntimeError(f"ifpc_sim.c writes {lib_size} reals per sample, sim/native.py lays out {size}")
-    ip, dp = np.array(ip, dtype=np.int32), np.array(dp, dtype=np.float64)
-    return Plan(world.model, ip, dp, size, head, o, o + 18 * len(feet), len(feet), len(frames),
-                (ip.ctypes.data, dp.ctypes.data))
+    return _plan(world.model, np.array(ip, dtype=np.int32), np.array(dp, dtype=np.float64), size, head, o,
+                 o + 18 * len(feet), len(feet), len(frames))
+
+
+def _plan(model, ip, dp, *rest) -> Plan:
+    """A Plan of these arrays (contiguous, made here or unpickled) with their addresses."""
+    ip, dp = np.ascontiguousarray(ip, dtype=np.int32), np.ascontiguousarray(dp, dtype=np.float64)
+    return Plan(model, ip, dp, *rest, (ip.ctypes.data, dp.ctypes.data))
 
 
 def sample(world, p: Plan, point=None) -> np.ndarray:

@@ -3,12 +3,15 @@ against the closed-form move of a wrench (the values themselves: tests/sim/test_
 
 from __future__ import annotations
 
+import shutil
+import subprocess
+
 import numpy as np
 import pytest
 
 from ifpc import bundled
 from ifpc.derive.config import load_config
-from ifpc.runtime import load
+from ifpc.runtime import build, load
 from ifpc.sim import native
 from ifpc.sim.harness import Harness, posture_hold
 from ifpc.sim.world import WorldOptions, build_world
@@ -60,11 +63,21 @@ def test_a_plan_naming_a_missing_object_writes_nothing(talos):
     for where, value in ((7, world.model.nq), (6, world.model.nsite), (len(p.ip) - 1, world.model.nsite)):
         ip = p.ip.copy()
         ip[where] = value
-        bad = native.Plan(p.model, ip, p.dp, p.size, p.head, p.foot_base, p.frame_base, p.nf, p.nk,
-                          (ip.ctypes.data, p.dp.ctypes.data))
+        bad = native._plan(p.model, ip, p.dp, p.size, p.head, p.foot_base, p.frame_base, p.nf, p.nk)
         with pytest.raises(ValueError, match="names an object the model does not have"):
             native.sample(world, bad)
     assert np.array_equal(native.sample(world, p), out_ok)  # nothing moved between the calls
+
+
+def test_a_pickled_plan_samples_what_the_plan_samples(talos):
+    """A world with its plan pickled together (as a process pool would send it): the copy's own addresses."""
+    import pickle
+
+    world, h = talos
+    p = native.plan(world, h.frames)
+    world2, p2 = pickle.loads(pickle.dumps((world, p)))
+    assert p2.addr != p.addr and p2.addr == (p2.ip.ctypes.data, p2.dp.ctypes.data)
+    assert np.array_equal(native.sample(world2, p2), native.sample(world, p))
 
 
 def test_a_plan_of_another_model_is_refused(talos):
@@ -74,3 +87,18 @@ def test_a_plan_of_another_model_is_refused(talos):
         native.sample(other, native.plan(world))
     with pytest.raises(ValueError, match="3 coordinates"):
         native.sample(world, native.plan(world), point=[0.0, 1.0])
+
+
+@pytest.mark.parametrize("cc", [c for c in ("gcc", "clang") if shutil.which(c)])
+def test_compiles_clean_with_both_compilers(cc, tmp_path):
+    """sim/c under the host flags with either compiler (mujoco's C11 headers as system headers), the header as C++."""
+    inc = ["-isystem", str(native.MUJOCO / "include"), f"-I{native.C}"]
+    for src in native.C.glob("*.c"):
+        subprocess.run([cc, *build.CFLAGS, *inc, "-c", str(src), "-o", str(tmp_path / "x.o")], check=True,
+                       capture_output=True)
+    cxx = {"gcc": "g++", "clang": "clang++"}[cc]
+    if shutil.which(cxx):
+        probe = tmp_path / "probe.cpp"
+        probe.write_text('#include "ifpc_sim.h"\nint main() { return ifpc_sim_size(1, 1, 0) > 0 ? 0 : 1; }\n')
+        subprocess.run([cxx, "-std=c++17", "-Wall", "-Wextra", "-Werror", *inc, "-fsyntax-only", str(probe)], check=True,
+                       capture_output=True)
