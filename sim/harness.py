@@ -42,8 +42,8 @@ with the actuators' ``delay`` set to one control period step j reads row j; one
 before the period's end, and they feed nothing) and one ``mj_step(model, data)`` with them on then run the
 period (with pushes: the steps one by one, each after its push force is set), the same trajectory and
 sensor readings to the bit as every step computing the sensors.  The accel interpolation of a period is
-evaluated with its per-joint vectors stacked (:meth:`Harness._plan_accel`: the same operations on every
-element as :meth:`Harness.servo_targets`, fewer numpy calls).  The delay is set only while the harness steps, so
+evaluated in C (:meth:`Harness._plan_accel`, ``ifpc_sim_accel``: the same operations on every element as
+:meth:`Harness.servo_targets`, in one call).  The delay is set only while the harness steps, so
 ``mjData.ctrl`` drives the servos at any other time (``World.place``, ``mj_forward``); it holds the
 last step's control after each period.  A world whose servos have no (or too short a) history
 buffer, or ``Harness(ctrl_history=False)``, writes ``mjData.ctrl`` from Python before each step
@@ -205,8 +205,6 @@ def _fmt(v) -> str:
 
 
 _new_object = object.__new__
-#: Harness._plan_accel: up to this many joints, the per-joint vectors in Python floats (else numpy calls)
-_FLOAT_JOINTS = 12
 
 
 def _finite(x: np.ndarray) -> bool:
@@ -264,8 +262,7 @@ class Harness:
         self._kv_kp = None          # (kv, kp, kv / kp) of the world's servos
         self._end = None            # (position, velocity) servo targets at the end of the current period
         self._ctrl = None           # (substeps, nj) servo controls of the current period's physics steps
-        self._end_rows = None       # (_end, its rows of _plan_accel's array: (2, 1, nj)) when _plan_accel set _end
-        self._accel_sd = None       # _plan_accel: (smoothstep, its derivative) at the period's step times, (2, k, 1)
+        self._accel = None          # _plan_accel: its ifpc.sim.native.Accel (the step times' factors, the servos' kv/kp)
         self._adv_views = None      # advance: (model, data, the servos' actuator_delay and ctrl views)
         self._sensor_skip = None    # (model, whether its sensors may skip a period's first steps, model.opt)
         self._native_plan = None    # sample: (frames, its ifpc.sim.native plan, the feet's and frames' names)
@@ -288,7 +285,6 @@ class Harness:
         self._seg_start = (self._theta_ref.copy(), self._dtheta_ref.copy())
         self._tau = np.zeros_like(self._theta_ref)
         self._end = self.servo_targets(self.control_dt)
-        self._end_rows = None
         self._ctrl = None
         d = self.world.data
         self.rf0 = d.site_xpos[self.world.support.site].copy()
@@ -353,7 +349,6 @@ class Harness:
         self._seg = True
         if self.torque:
             self._end = self.servo_targets(self.control_dt)
-            self._end_rows = None
         else:
             self._plan()
 
@@ -370,61 +365,18 @@ class Harness:
             return
         pos, vel = self.servo_targets(self._taus)
         self._end = (pos[n], vel[n])
-        self._end_rows = None
         self._ctrl = pos[:n] + ratio[2] * vel[:n]
 
     def _plan_accel(self, kv_kp) -> None:
-        """_plan of the accel interpolation: servo_targets(self._taus) with the same operations on every element
-        (the same numbers to the bit), with fewer numpy calls: the per-joint vectors (a, a / 2, the correction)
-        in Python floats (the same IEEE operations), the per-step rows stacked so that a few numpy calls cover
-        them all: (position, velocity) rows are one (2, steps + 1, nj) array ``Y``, its row ``steps`` the
-        period's end, which is also the constant-acceleration part at ``tau = h`` that the correction subtracts."""
-        n, h, taus = self.substeps, self.control_dt, self._taus
+        """_plan of the accel interpolation in C (:class:`ifpc.sim.native.Accel`): servo_targets(self._taus) with
+        the same operations on every element (the same numbers to the bit)."""
+        acc = self._accel
+        if acc is None or acc.source is not kv_kp:
+            smooth, dsmooth = self._factors(self._taus)   # (k, 1) each
+            acc = self._accel = native.Accel(self._taus, smooth, dsmooth, kv_kp)
         ps, vs = self._seg_start
-        p1, v1 = self._theta_ref, self._dtheta_ref
-        sd = self._accel_sd
-        if sd is None:
-            smooth, dsmooth = self._factors(taus)   # (k, 1) each
-            sd = self._accel_sd = np.stack((smooth, dsmooth))
-        small = p1.size <= _FLOAT_JOINTS
-        if small:  # a few joints: Python floats are cheaper than numpy calls
-            vs_l, v1_l = vs.tolist(), v1.tolist()
-            a_l = [(x - y) / h for x, y in zip(v1_l, vs_l)]              # a = (v1 - vs) / h
-            M = np.array(([vs_l], [a_l], [[0.5 * x for x in a_l]]))    # (3, 1, nj): vs, a, half_a = 0.5 * a
-        else:
-            M = np.empty((3, 1, p1.size))
-            M[0, 0] = vs
-            a = M[1, 0]
-            np.subtract(v1, vs, out=a)
-            np.divide(a, h, out=a)               # a = (v1 - vs) / h
-            np.multiply(0.5, a, out=M[2, 0])     # half_a = 0.5 * a
-        P = np.multiply(M, taus)                 # (vs tau, a tau, half_a tau)
-        P2 = P[2]
-        np.multiply(P2, taus, out=P2)            # half_a tau tau
-        rows = self._end_rows
-        if rows is not None and rows[0] is self._seg_start:  # the start is the last period's end: a view of its rows
-            start = rows[1]
-        else:
-            start = np.array((ps, vs))[:, None, :]
-        Y = np.add(start, P[:2])                 # (ps + vs tau, vs + a tau)
-        Y0 = Y[0]
-        np.add(Y0, P2, out=Y0)                   # ps + vs tau + half_a tau tau
-        # corr = end - (ps + vs h + half_a h h) with end = p1 - 0.5 h v1: the constant-acceleration part at
-        # tau = h is row n
-        if small:
-            c = 0.5 * h
-            corr = np.array([(p - c * v) - y for p, v, y in zip(p1.tolist(), v1_l, Y0[n].tolist())])
-        else:
-            corr = p1 - 0.5 * h * v1
-            np.subtract(corr, Y0[n], out=corr)
-        C = np.multiply(corr, sd)                # (corr smooth, corr dsmooth)
-        C1 = C[1]
-        np.divide(C1, h, out=C1)                 # corr dsmooth / h
-        np.add(Y, C, out=Y)
-        self._end = (Y0[n], Y[1, n])
-        self._end_rows = (self._end, Y[:, n:n + 1])
-        ctrl = np.multiply(kv_kp, Y[1, :n])
-        self._ctrl = np.add(Y0[:n], ctrl, out=ctrl)
+        self._ctrl, pos, vel = acc.plan(ps, vs, self._theta_ref, self._dtheta_ref)
+        self._end = (pos, vel)
 
     def set_torque(self, tau) -> None:
         """Set the motor torques for the coming control period (torque mode)."""

@@ -21,7 +21,7 @@ import numpy as np
 from ifpc.conventions import G0
 from ifpc.runtime import build
 
-__all__ = ["Plan", "plan", "sample", "library"]
+__all__ = ["Plan", "plan", "sample", "library", "Accel"]
 
 C = Path(__file__).resolve().parent / "c"
 MUJOCO = Path(mujoco.__file__).resolve().parent
@@ -57,6 +57,8 @@ def library() -> ctypes.CDLL:
     vp = ctypes.c_void_p
     cdll.ifpc_sim_size.argtypes, cdll.ifpc_sim_size.restype = [ctypes.c_int] * 3, ctypes.c_int
     cdll.ifpc_sim_sample.argtypes, cdll.ifpc_sim_sample.restype = [vp] * 6, ctypes.c_int
+    cdll.ifpc_sim_accel.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double] + [vp] * 6
+    cdll.ifpc_sim_accel.restype = None
     return cdll
 
 
@@ -147,3 +149,33 @@ def sample(world, p: Plan, point=None) -> np.ndarray:
     if rc != 0:
         raise ValueError("the sample plan names an object the model does not have")
     return out
+
+
+class Accel:
+    """The accel servo interpolation of a control period in C (ifpc_sim_accel) for fixed step times ``tau`` (k,)
+    (the steps' ends, the last one the period ``h``), their smoothstep factors ``smooth``, ``dsmooth`` (k,) and
+    the servos' ``kv_kp`` (nj,): ``plan(ps, vs, p1, v1)`` returns the steps' servo controls (k - 1, nj) and the
+    period's end (position, velocity), fresh arrays."""
+
+    def __init__(self, tau, smooth, dsmooth, kv_kp):
+        self.tau = np.ascontiguousarray(np.ravel(tau), dtype=np.float64)
+        self.sd = np.ascontiguousarray(np.stack((np.ravel(smooth), np.ravel(dsmooth))), dtype=np.float64)
+        self.source = kv_kp   # the array given: a plan for other servos needs another Accel
+        self.kv_kp = np.ascontiguousarray(kv_kp, dtype=np.float64)
+        n, nj = self.tau.size - 1, self.kv_kp.size
+        self.inp = np.empty((4, nj))
+        self.end = np.empty((2, nj))
+        self.ctrl = np.empty((n, nj))
+        self._args = (n, nj, float(self.tau[-1]), self.tau.ctypes.data, self.sd.ctypes.data, self.inp.ctypes.data,
+                      self.kv_kp.ctypes.data, self.end.ctypes.data, self.ctrl.ctypes.data)
+        self._fn = library().ifpc_sim_accel
+
+    def plan(self, ps, vs, p1, v1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        inp = self.inp
+        inp[0] = ps
+        inp[1] = vs
+        inp[2] = p1
+        inp[3] = v1
+        self._fn(*self._args)
+        end = self.end.copy()
+        return self.ctrl.copy(), end[0], end[1]

@@ -280,3 +280,27 @@ int ifpc_sim_sample(const mjModel *m, mjData *d, const int *ip, const double *dp
         frame(m, d, FRAME(ip, k), base_pose, base_twist, o, o + 16, o + 32);
     return 0;
 }
+
+void ifpc_sim_accel(int n, int nj, double h, const double *tau, const double *sd, const double *in, const double *kv_kp,
+                    double *end, double *ctrl)
+{
+    const double c = 0.5 * h;
+    int i, j;
+    for (j = 0; j < nj; ++j) {
+        const double ps = in[j], vs = in[nj + j], p1 = in[2 * nj + j], v1 = in[3 * nj + j];
+        const double a = (v1 - vs) / h, half_a = 0.5 * a;
+        /* corr = (p1 - h/2 v1) - (ps + vs h + a/2 h h), h = tau[n] */
+        const double corr = (p1 - c * v1) - ((ps + vs * tau[n]) + (half_a * tau[n]) * tau[n]);
+        for (i = 0; i <= n; ++i) {
+            const double t = tau[i];
+            const double pos = ((ps + vs * t) + (half_a * t) * t) + corr * sd[i];
+            const double vel = (vs + a * t) + (corr * sd[n + 1 + i]) / h;
+            if (i < n) {
+                ctrl[i * nj + j] = pos + kv_kp[j] * vel;
+            } else {
+                end[j] = pos;
+                end[nj + j] = vel;
+            }
+        }
+    }
+}

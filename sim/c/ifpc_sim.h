@@ -41,6 +41,17 @@ int ifpc_sim_size(int nj, int nf, int nk);
  * does not have (out is then not written). */
 int ifpc_sim_sample(const mjModel *m, mjData *d, const int *ip, const double *dp, const double *point, double *out);
 
+/* The accel servo interpolation of one control period of n physics steps (ifpc.sim.harness, servo_interp
+ * "accel"): for each of the nj joints, from the servo target now (ps, vs) towards (p1 - h/2 v1, v1) at the
+ * period's end h = tau[n],
+ *     a = (v1 - vs) / h,  corr = (p1 - h/2 v1) - (ps + vs h + a/2 h^2),
+ *     pos(t) = ps + vs t + a/2 t^2 + corr s(t),  vel(t) = vs + a t + corr s'(t) / h,
+ * at the ends tau[n + 1] of the steps (the last one the period's end), s, s' the smoothstep and its derivative
+ * there (sd[2][n + 1]); in[4][nj] = (ps, vs, p1, v1). Writes the servo controls ctrl[n][nj] = pos + kv_kp vel
+ * of the steps and end[2][nj] = (pos, vel) at the period's end. */
+void ifpc_sim_accel(int n, int nj, double h, const double *tau, const double *sd, const double *in, const double *kv_kp,
+                    double *end, double *ctrl);
+
 #ifdef __cplusplus
 }
 #endif

@@ -258,7 +258,7 @@ def test_history_block_fill_is_the_ring_fill():
 
 @pytest.mark.parametrize("name", ["hrp2", "talos"])
 def test_accel_plan_is_servo_targets(name):
-    """Harness._plan_accel (the period's accel interpolation, per-joint vectors stacked) against servo_targets at the
+    """Harness._plan_accel (the period's accel interpolation in C, ifpc_sim_accel) against servo_targets at the
     period's step times and ``target + kv/kp velocity``: the same servo controls and period end, to the bit, over
     consistent, inconsistent (frozen with a rate) and jumping references."""
     config, world, theta0 = _world(name)
