@@ -32,9 +32,6 @@ HEAD = (("theta", "nj"), ("dtheta", "nj"), ("base_pose", 16), ("base_twist", 6),
 FOOT = (("wrench", 6), ("R", 9), ("p", 3))
 FRAME = (("T_S", 16), ("T_B", 16), ("vel_B", 6))
 
-_OBJ = {mujoco.mjtObj.mjOBJ_BODY: int(mujoco.mjtObj.mjOBJ_BODY), mujoco.mjtObj.mjOBJ_SITE: int(mujoco.mjtObj.mjOBJ_SITE)}
-
-
 def _mujoco_library() -> Path:
     libs = sorted(MUJOCO.glob("libmujoco.so*"))
     if not libs:
@@ -51,7 +48,8 @@ def library() -> ctypes.CDLL:
     sources = sorted(C.glob("*.c"))
     flags = ("-isystem", str(include))  # mujoco's headers are C11: not held to -pedantic C99
     link = (f"-L{lib.parent}", f"-l:{lib.name}", f"-Wl,-rpath,{lib.parent}")
-    key = build.content_key([*sources, *sorted(C.glob("*.h")), *headers, lib], compiler=build.compiler(),
+    # the library is named by its path and version (in the flags), not hashed: 7.5 MB read at every start
+    key = build.content_key([*sources, *sorted(C.glob("*.h")), *headers], compiler=build.compiler(),
                             flags=(*build.CFLAGS, *flags, *link, mujoco.__version__))
     cdll = ctypes.CDLL(str(build.build_shared(sources, [C], "ifpc_sim", key, extra=flags, link=link)))
     vp = ctypes.c_void_p
@@ -85,22 +83,26 @@ class Plan:
         return out[self.head[name]]
 
     def foot(self, out: np.ndarray, k: int, name: str) -> np.ndarray:
-        return out[self.foot_base + 18 * k + _FOOT_AT[name]:][:_FOOT_SIZE[name]]
+        f, b = _FOOT[name], self.foot_base + _FOOT_LEN * k
+        return out[b + f.start:b + f.stop]
 
     def frame(self, out: np.ndarray, k: int, name: str) -> np.ndarray:
-        return out[self.frame_base + 38 * k + _FRAME_AT[name]:][:_FRAME_SIZE[name]]
+        f, b = _FRAME[name], self.frame_base + _FRAME_LEN * k
+        return out[b + f.start:b + f.stop]
 
 
-def _offsets(fields) -> tuple[dict, dict]:
-    at, size, o = {}, {}, 0
+def _slices(fields, nj: int = 0) -> dict:
+    """name -> slice of each field, laid out in order from 0 (a size "nj": nj reals)."""
+    at, o = {}, 0
     for name, n in fields:
-        at[name], size[name] = o, n
+        n = nj if n == "nj" else n
+        at[name] = slice(o, o + n)
         o += n
-    return at, size
+    return at
 
 
-_FOOT_AT, _FOOT_SIZE = _offsets(FOOT)
-_FRAME_AT, _FRAME_SIZE = _offsets(FRAME)
+_FOOT, _FRAME = _slices(FOOT), _slices(FRAME)
+_FOOT_LEN, _FRAME_LEN = sum(n for _, n in FOOT), sum(n for _, n in FRAME)
 
 
 def plan(world, frames: dict | None = None) -> Plan:
@@ -113,19 +115,16 @@ def plan(world, frames: dict | None = None) -> Plan:
     for f in feet:
         ip += [f.site, f.sole_geom, f.ft_site, f.ft_body, f.force_adr, f.torque_adr]
     for kind, i in frames.values():
-        ip += [_OBJ[kind], int(i)]
+        ip += [int(kind), int(i)]
     dp = [world.mass] + [float(f.subtree_mass * G0) for f in feet]
-    head, o = {}, 0
-    for name, n in HEAD:
-        n = nj if n == "nj" else n
-        head[name] = slice(o, o + n)
-        o += n
-    size = o + 18 * len(feet) + 38 * len(frames)
+    head = _slices(HEAD, nj)
+    o = head[HEAD[-1][0]].stop
+    size = o + _FOOT_LEN * len(feet) + _FRAME_LEN * len(frames)
     lib_size = library().ifpc_sim_size(nj, len(feet), len(frames))
     if lib_size != size:
         raise RuntimeError(f"ifpc_sim.c writes {lib_size} reals per sample, sim/native.py lays out {size}")
     return _plan(world.model, np.array(ip, dtype=np.int32), np.array(dp, dtype=np.float64), size, head, o,
-                 o + 18 * len(feet), len(feet), len(frames))
+                 o + _FOOT_LEN * len(feet), len(feet), len(frames))
 
 
 def _plan(model, ip, dp, *rest) -> Plan:

@@ -141,19 +141,10 @@ static void ft_wrench(const mjData *d, const int *ip, const double *dp, const mj
     }
 }
 
-/* A frame's pose in S (ts), in B (tb) and its velocity relative to B in B axes (v: linear ; angular), given B's
-   pose t_b and twist vb (linear at B's origin ; angular, S axes):
-     T_B = T_b^-1 T,  v = R_b^T (v_o - v_b - w_b x (o - o_b) ; w - w_b)  (v_o, w: the frame's origin's, S axes). */
-static void frame(const mjModel *m, const mjData *d, const int *fr, const double *t_b, const double *vb, double *ts,
-                  double *tb, double *v)
+/* inv[16] = T_b^-1 = (R_b^T, -R_b^T o_b) of the pose t_b[16]. */
+static void pose_inverse(const double *t_b, double *inv)
 {
-    const int body = fr[0] == mjOBJ_BODY;
-    const mjtNum *r = body ? d->xmat + 9 * fr[1] : d->site_xmat + 9 * fr[1];
-    const mjtNum *p = body ? d->xpos + 3 * fr[1] : d->site_xpos + 3 * fr[1];
-    mjtNum inv[16], vel[6], lin[3], ang[3];
     int i, j, k;
-    pose(r, p, ts);
-    /* T_b^-1 = (R_b^T, -R_b^T o_b) */
     for (i = 0; i < 3; ++i) {
         mjtNum s = 0.0;
         for (j = 0; j < 3; ++j)
@@ -164,6 +155,20 @@ static void frame(const mjModel *m, const mjData *d, const int *fr, const double
     }
     inv[12] = inv[13] = inv[14] = 0.0;
     inv[15] = 1.0;
+}
+
+/* A frame's pose in S (ts), in B (tb) and its velocity relative to B in B axes (v: linear ; angular), given B's
+   pose t_b, its inverse inv and twist vb (linear at B's origin ; angular, S axes):
+     T_B = T_b^-1 T,  v = R_b^T (v_o - v_b - w_b x (o - o_b) ; w - w_b)  (v_o, w: the frame's origin's, S axes). */
+static void frame(const mjModel *m, const mjData *d, const int *fr, const double *t_b, const double *inv,
+                  const double *vb, double *ts, double *tb, double *v)
+{
+    const int body = fr[0] == mjOBJ_BODY;
+    const mjtNum *r = body ? d->xmat + 9 * fr[1] : d->site_xmat + 9 * fr[1];
+    const mjtNum *p = body ? d->xpos + 3 * fr[1] : d->site_xpos + 3 * fr[1];
+    mjtNum vel[6], lin[3], ang[3];
+    int i, j, k;
+    pose(r, p, ts);
     for (i = 0; i < 4; ++i)
         for (j = 0; j < 4; ++j) {
             mjtNum s = 0.0;
@@ -276,8 +281,12 @@ int ifpc_sim_sample(const mjModel *m, mjData *d, const int *ip, const double *dp
         ft_wrench(d, ip, dp, ref, o + 6);
         o += 12 + 18 * nf;
     }
-    for (k = 0; k < nk; ++k, o += 38)
-        frame(m, d, FRAME(ip, k), base_pose, base_twist, o, o + 16, o + 32);
+    if (nk > 0) {
+        double inv[16];
+        pose_inverse(base_pose, inv);
+        for (k = 0; k < nk; ++k, o += 38)
+            frame(m, d, FRAME(ip, k), base_pose, inv, base_twist, o, o + 16, o + 32);
+    }
     return 0;
 }
 
