@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from ifpc import bundled  # noqa: E402
-from tick_benchmark import RUNTIME_C, build  # noqa: E402
+from tick_benchmark import RUNTIME_C, build, run_bench  # noqa: E402
 
 ANGLE = ("-DIFPC_TORQUE=0",)
 DOC = ROOT / "docs" / "benchmarks.md"
@@ -105,13 +105,13 @@ def edited_runtime(edits: tuple[Edit, ...], into: Path) -> Path:
 
 
 def law_median(exe: Path, ticks: int, plain: bool) -> float:
-    """The law-alone median of one run, in us; the run must have no error and no damped tick."""
-    res = subprocess.run([str(exe), str(ticks)] + (["plain"] if plain else []) + ["law"],
-                         capture_output=True, text=True)
-    med = re.search(r"control law alone\s+median\s+(\S+) us", res.stdout)
-    st = re.search(r"statuses: ok (\d+), damped (\d+), errors (\d+)", res.stdout)
-    if res.returncode != 0 or not med or not st:
-        raise SystemExit(f"{exe} failed ({res.returncode}):\n{res.stdout}{res.stderr}")
+    """The law-alone median of one run (tick_benchmark's "law" mode), in us; the run must have no error and
+    no damped tick."""
+    text, _ = run_bench(exe, ticks, plain, "law")
+    med = re.search(r"control law alone\s+median\s+(\S+) us", text)
+    st = re.search(r"statuses: ok (\d+), damped (\d+), errors (\d+)", text)
+    if not med or not st:
+        raise SystemExit(f"law_bounds: {exe} printed no law-alone median or statuses:\n{text}")
     if int(st[2]) or int(st[3]):
         raise SystemExit(f"law_bounds: {exe.parent.name}: {st[0]}: the edited tick takes another path")
     return float(med[1])

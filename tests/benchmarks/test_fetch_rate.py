@@ -18,7 +18,7 @@ def test_fetch_rate_runs(monkeypatch):
     from ifpc import bundled
 
     monkeypatch.setattr(fetch_rate, "SIZES", (200,))
-    rows, terms = fetch_rate.measure(bundled.generated_folder("hrp2_sagittal").resolve(), reps=5)
+    rows, terms = fetch_rate.measure(bundled.generated_folder("hrp2_sagittal").resolve(), reps=5, runs=1)
     assert [r[0] for r in rows] == ["synthetic, 200 statements"]
     for label, size, t in [*rows, terms]:
         assert size > 200 * 8 if label.startswith("synthetic") else size > 1000, (label, size)
